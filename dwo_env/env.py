@@ -1,0 +1,414 @@
+"""``DoubleWell-v0``: the forced generalized double-well oscillator as a Gymnasium env."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import dynamics, tasks
+from .params import FIELDS, OscillatorParams
+
+__all__ = ["DoubleWellEnv", "EnvSettings", "make_settings", "DEFAULT_STEPS"]
+
+_RESET_OPTIONS = ("x0", "v0", "t0", "target_well")
+
+
+def _positive(name, value, *, integer=False, allow_zero=False):
+    try:
+        ok_type = isinstance(value, (int, np.integer)) and not isinstance(value, bool) if integer \
+            else isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    except TypeError:
+        ok_type = False
+    if not ok_type:
+        kind = "an integer" if integer else "a real number"
+        raise ValueError(f"{name}={value!r} must be {kind}")
+    value = int(value) if integer else float(value)
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name}={value!r} is out of range: allowed {name} {bound}, finite")
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSettings:
+    """Validated env settings (shared by the single and the vector env); see DoubleWellEnv."""
+
+    params: OscillatorParams
+    task: str = "suppress"
+    u_max: float = 0.1
+    control_steps_per_period: int = 20
+    substeps: int = 10
+    max_periods: float = 100.0
+    x_bound: float = 10.0
+    v_bound: float = 10.0
+    init_x: float = 1.5
+    init_v: float = 1.0
+    effort_weight: float | None = None
+    command_periods: float = 10.0
+    termination_penalty: float = 10.0
+    shaping: bool = False
+
+    # derived -----------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """Control interval ``T / control_steps_per_period``."""
+        return self.params.period / self.control_steps_per_period
+
+    @property
+    def h(self) -> float:
+        """RK4 step ``dt / substeps``."""
+        return self.dt / self.substeps
+
+    @property
+    def max_steps(self) -> int:
+        return int(round(self.max_periods * self.control_steps_per_period))
+
+    @property
+    def command_steps(self) -> int:
+        return max(1, int(round(self.command_periods * self.control_steps_per_period)))
+
+    @property
+    def task_code(self) -> int:
+        return tasks.TASKS[self.task]
+
+    @property
+    def effort(self) -> float:
+        if self.effort_weight is None:
+            return tasks.TASK_DEFAULTS[self.task]["effort_weight"]
+        return self.effort_weight
+
+    @property
+    def x_scale(self) -> float:
+        return self.params.x_max if self.params.is_double_well else 1.0
+
+    @property
+    def x_b(self) -> float:
+        return self.params.well_bottom if self.params.is_double_well else 1.0
+
+    def rotation(self) -> tuple[float, float]:
+        """``(cos, sin)`` of the forcing phase advance over one control interval."""
+        ang = self.params.omega * self.dt
+        return math.cos(ang), math.sin(ang)
+
+    def observation_space(self) -> spaces.Box:
+        xb, vb = self.x_bound, self.v_bound
+        if self.task == "suppress":
+            high = np.array([xb, vb, 1, 1, xb, vb], dtype=np.float32)
+        else:
+            high = np.array([xb, vb, 1, 1, 1], dtype=np.float32)
+        return spaces.Box(-high, high, dtype=np.float32)
+
+
+DEFAULT_STEPS = EnvSettings(OscillatorParams()).max_steps
+
+
+def make_settings(**kwargs) -> EnvSettings:
+    """Validate env kwargs (OscillatorParams fields and env settings) into :class:`EnvSettings`."""
+    params, rest = OscillatorParams.from_kwargs(kwargs)
+    names = {f.name for f in dataclasses.fields(EnvSettings)} - {"params"}
+    unknown = set(rest) - names
+    if unknown:
+        raise ValueError(f"unknown DoubleWell-v0 argument(s) {sorted(unknown)}; allowed: "
+                         f"{sorted(names | set(FIELDS))}")
+    s = dict(rest)
+    task = s.get("task", "suppress")
+    if task not in tasks.TASKS:
+        raise ValueError(f"task={task!r} is not a task: allowed {sorted(tasks.TASKS)}")
+    for name in ("u_max", "max_periods", "x_bound", "v_bound", "command_periods"):
+        if name in s:
+            s[name] = _positive(name, s[name])
+    for name in ("init_x", "init_v", "termination_penalty"):
+        if name in s:
+            s[name] = _positive(name, s[name], allow_zero=True)
+    for name in ("control_steps_per_period", "substeps"):
+        if name in s:
+            s[name] = _positive(name, s[name], integer=True)
+    if s.get("effort_weight") is not None:
+        s["effort_weight"] = _positive("effort_weight", s["effort_weight"], allow_zero=True)
+    if "shaping" in s and not isinstance(s["shaping"], (bool, np.bool_)):
+        raise ValueError(f"shaping={s['shaping']!r} must be True or False")
+    settings = EnvSettings(params=params, **s)
+    if settings.max_steps < 1:
+        raise ValueError(f"max_periods={settings.max_periods!r} gives no control step; allowed "
+                         f"max_periods >= 1/control_steps_per_period")
+    return settings
+
+
+def check_action(action, u_max: float) -> tuple[float, float, bool]:
+    """``(a, u, saturated)`` for one action: clipped to [-1, 1] (Gymnasium's convention)."""
+    arr = np.asarray(action)
+    if arr.shape not in ((1,), ()):
+        raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
+    a = float(arr.reshape(-1)[0])
+    if not math.isfinite(a):
+        raise ValueError(f"action={a!r} is not finite; allowed: a finite number (clipped to [-1, 1])")
+    sat = a > 1.0 or a < -1.0
+    if sat:
+        a = 1.0 if a > 1.0 else -1.0
+    return a, u_max * a, sat
+
+
+class DoubleWellEnv(gym.Env):
+    r"""Forced generalized double-well oscillator with fractional damping and a control force.
+
+    ## Description
+    The state (x, v) follows (Litak, Borowiec and Syta, *Vibration of generalized double well
+    oscillators*)
+
+        x'' + alpha*sgn(v)|v|^p + delta*x + gamma*sgn(x)|x|^(q-1) = mu*cos(omega*t) + u(t)
+
+    with a double well for delta < 0, gamma > 0, q > 2 (wells at ``x = ±(-delta/gamma)^(1/(q-2))``,
+    saddle at 0). Above the Melnikov amplitude mu_c the forcing can make the motion chaotic
+    (the paper's case mu = 0.24 is). The agent applies the force u.
+
+    ## Transition Dynamics
+    The env acts every ``dt = T/control_steps_per_period`` (``T = 2*pi/omega``). Each interval is
+    integrated by ``substeps`` fixed RK4 steps with u held (zero-order hold) and the forcing
+    evaluated at the RK4 stage times. State and time are float64; observations float32.
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)``: the normalized force ``a``; the applied force is
+    ``u = u_max * a`` (``info["u"]``). Actions outside [-1, 1] are clipped (Gymnasium's
+    convention; ``info["saturated"]`` says so); a non-finite action raises ``ValueError``.
+
+    ## Observation Space
+    ``Box(float32)``; ``suppress``: shape (6,), ``jump``: shape (5,)
+
+    | Num | Observation                 | Min       | Max      | Unit          |
+    |-----|-----------------------------|-----------|----------|---------------|
+    | 0   | x                           | -x_bound  | x_bound  | length        |
+    | 1   | v                           | -v_bound  | v_bound  | length/time   |
+    | 2   | cos(omega*t)                | -1        | 1        |               |
+    | 3   | sin(omega*t)                | -1        | 1        |               |
+    | 4   | suppress: x(t-T); jump: target well (±1) | | |                   |
+    | 5   | suppress: v(t-T)            | -v_bound  | v_bound  | length/time   |
+
+    (x, v, phase) make the dynamics Markov; the delayed state makes the suppress reward Markov.
+
+    ## Rewards
+    See :mod:`dwo_env.tasks`. ``suppress``: ``-|state - state(t-T)|^2/x_max^2 - effort_weight*a^2``
+    (period-1 motion costs nothing but the control). ``jump``: ``1[captured in the target well]
+    - 0.25*(x/x_b - target)^2 - effort_weight*a^2``. ``-termination_penalty`` on termination.
+
+    ## Starting State
+    x0 ~ U(-init_x, init_x), v0 ~ U(-init_v, init_v), t0 = 0; for ``jump`` the first target is ±1
+    with equal probability. ``reset(options={"x0": .., "v0": .., "t0": .., "target_well": ±1})``
+    starts from an exact state.
+
+    ## Episode End
+    Terminated when ``|x| > x_bound`` or ``|v| > v_bound`` or the state becomes non-finite
+    (``info["termination"]`` gives the reason; the last finite state is reported). Truncated after
+    ``max_periods`` forcing periods (``max_periods*control_steps_per_period`` steps; the
+    registration's ``max_episode_steps`` is the default 2000 steps: pass ``max_episode_steps`` to
+    ``gym.make`` too when you change the episode length).
+
+    ## Info
+    ``t, x, v`` (float64, exact internal state), ``u`` (applied force), ``saturated``, ``energy``
+    H(x, v), ``well`` (sgn x as -1/0/+1), ``in_well`` (H < 0: captured below the barrier top),
+    ``target_well`` (jump), ``termination`` (when terminated).
+
+    ## Arguments
+    Every :class:`~dwo_env.params.OscillatorParams` field (alpha, p, q, delta, gamma, mu, omega)
+    and ``task`` ("suppress" or "jump"), ``u_max`` (0.1), ``control_steps_per_period`` (20),
+    ``substeps`` (10), ``max_periods`` (100), ``x_bound`` (10), ``v_bound`` (10), ``init_x`` (1.5),
+    ``init_v`` (1.0), ``effort_weight`` (task default), ``command_periods`` (jump, 10),
+    ``termination_penalty`` (10), ``shaping`` (False), ``render_mode`` (None, "rgb_array", "human").
+
+    >>> import gymnasium as gym, dwo_env
+    >>> env = gym.make("DoubleWell-v0", task="suppress", mu=0.24)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.action_space
+    ((6,), Box(-1.0, 1.0, (1,), float32))
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    def __init__(self, task: str = "suppress", render_mode: str | None = None, **kwargs):
+        self.settings = make_settings(task=task, **kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is not supported; allowed: None, "
+                             f"{self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        st = self.settings
+        self.params = st.params
+        self.task = st.task
+        self.u_max = st.u_max
+        self.dt = st.dt
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = st.observation_space()
+        # kernel arguments, packed once
+        self._P = st.params.as_array()
+        self._pm, self._qm = dynamics.modes(self._P)
+        self._cd, self._sd = st.rotation()
+        self._h = st.h
+        self._obs_high = self.observation_space.high.astype(np.float64)
+        m = st.control_steps_per_period
+        self._buf_x = np.zeros(m)
+        self._buf_v = np.zeros(m)
+        self._k = None  # None until reset
+        self._trail: list[tuple[float, float]] = []
+        self._fig = None
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def t(self) -> float:
+        """Current time ``t0 + k*dt``."""
+        return self._t0 + self._k * self.dt
+
+    def _target(self) -> float:
+        return tasks.target_at(self._target0, self._k, self.settings.command_steps)
+
+    def _obs(self, xd, vd, target):
+        x, v = self._x, self._v
+        hi = self._obs_high
+        if self.task == "suppress":
+            o = (x, v, self._c, self._s, xd, vd)
+        else:
+            o = (x, v, self._c, self._s, target)
+        return np.clip(np.array(o, dtype=np.float64), -hi, hi).astype(np.float32)
+
+    def _info(self, u, sat, H, target):
+        x = self._x
+        info = {"t": self.t, "x": x, "v": self._v, "u": u, "saturated": sat, "energy": H,
+                "well": (x > 0) - (x < 0), "in_well": H < 0.0}
+        if self.task == "jump":
+            info["target_well"] = int(target)
+        return info
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        st = self.settings
+        x0, v0, target0 = tasks.draw_initial(self.np_random, st.init_x, st.init_v)
+        t0 = 0.0
+        if options:
+            unknown = set(options) - set(_RESET_OPTIONS)
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed {_RESET_OPTIONS}")
+            x0 = _finite_option(options, "x0", x0)
+            v0 = _finite_option(options, "v0", v0)
+            t0 = _finite_option(options, "t0", t0)
+            if "target_well" in options:
+                if options["target_well"] not in (-1, 1):
+                    raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1")
+                target0 = float(options["target_well"])
+        self._x, self._v, self._t0, self._k, self._target0 = x0, v0, t0, 0, target0
+        w = self.params.omega
+        self._c, self._s = math.cos(w * t0), math.sin(w * t0)
+        self._buf_x[:] = x0
+        self._buf_v[:] = v0
+        self._trail = [(x0, v0)]
+        H = float(dynamics.energy(x0, v0, self.params.delta, self.params.gamma, self.params.q))
+        target = self._target()
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(x0, v0, target), self._info(0.0, False, H, target)
+
+    def step(self, action):
+        if self._k is None:
+            raise RuntimeError("DoubleWellEnv.step() called before reset(); call env.reset() first")
+        a, u, sat = check_action(action, self.u_max)
+        st = self.settings
+        target = self._target()
+        (x, v, c, s, xd, vd, H, r, status) = tasks.step_single(
+            st.task_code, self._x, self._v, self._c, self._s, self._k, a, self.u_max, self._h,
+            st.substeps, self._cd, self._sd, self._P, self._pm, self._qm, self._buf_x, self._buf_v,
+            target, st.x_scale, st.x_b, st.effort, st.x_bound, st.v_bound, st.termination_penalty)
+        self._x, self._v, self._c, self._s = x, v, c, s
+        self._k += 1
+        terminated = status != 0
+        truncated = self._k >= st.max_steps
+        new_target = self._target()
+        info = self._info(u, sat, H, new_target)
+        if terminated:
+            info["termination"] = tasks.TERMINATION_REASONS[status]
+        if self.render_mode is not None:
+            self._trail.append((x, v))
+            del self._trail[:-200]
+            if self.render_mode == "human":
+                self.render()
+        return self._obs(xd, vd, new_target), r, terminated, truncated, info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        """``rgb_array``: an (H, W, 3) uint8 phase-plane picture; ``human``: draws a window."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._k is None:
+            raise RuntimeError("render() called before reset()")
+        import matplotlib
+
+        if self.render_mode == "rgb_array" or self._fig is None:
+            if self.render_mode == "rgb_array":
+                from matplotlib.backends.backend_agg import FigureCanvasAgg
+                from matplotlib.figure import Figure
+
+                if self._fig is None:
+                    self._fig = Figure(figsize=(4, 4), dpi=80)
+                    FigureCanvasAgg(self._fig)
+            else:
+                import matplotlib.pyplot as plt
+
+                self._fig = plt.figure(figsize=(5, 5))
+        fig = self._fig
+        fig.clear()
+        ax = fig.add_subplot(111)
+        xs, vs = zip(*self._trail)
+        ax.plot(xs, vs, "-", color="0.6", lw=0.8)
+        ax.plot([self._x], [self._v], "o", color="C3")
+        P = self.params
+        if P.is_double_well:
+            xx = np.linspace(-1.4 * P.x_max, 1.4 * P.x_max, 400)
+            sep = np.sqrt(np.maximum(-2 * P.potential(xx), 0.0))
+            ax.plot(xx, sep, "C0--", lw=0.7)
+            ax.plot(xx, -sep, "C0--", lw=0.7)
+        lim = 1.6 * (P.x_max if P.is_double_well else max(1.0, abs(self._x)))
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim * 1.2, lim * 1.2)
+        ax.set_xlabel("x")
+        ax.set_ylabel("v")
+        ax.set_title(f"t = {self.t:.2f}, u = {self.u_max:.3g}*a")
+        if self.render_mode == "rgb_array":
+            fig.canvas.draw()
+            return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        import matplotlib.pyplot as plt
+
+        if matplotlib.get_backend().lower() != "agg":
+            plt.pause(1.0 / self.metadata["render_fps"])
+        else:
+            fig.canvas.draw()
+        return None
+
+    def close(self):
+        if self._fig is not None and self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+        self._fig = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_fig"] = None
+        return state
+
+
+def _finite_option(options, name, default):
+    if name not in options:
+        return default
+    try:
+        val = float(options[name])
+    except (TypeError, ValueError):
+        raise ValueError(f"reset option {name}={options[name]!r} must be a real number") from None
+    if not math.isfinite(val):
+        raise ValueError(f"reset option {name}={val!r} must be finite")
+    return val

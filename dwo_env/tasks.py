@@ -1,0 +1,226 @@
+"""Tasks of DoubleWell-v0: observations, rewards, termination, shaping and safety cost.
+
+Pure functions shared by :class:`dwo_env.env.DoubleWellEnv` and
+:class:`dwo_env.vector_env.DoubleWellVectorEnv`: the single env calls the scalar kernel
+:func:`step_single`, the vector env the batched RK4 kernel of :mod:`dwo_env.dynamics` followed by
+:func:`post_step_batch`. Both evaluate the same inline function :func:`_post`, so the two envs
+cannot drift apart (they agree bitwise; tested).
+
+Tasks
+-----
+``suppress`` (code 0)
+    Turn chaotic motion into regular (period-1) motion with little control. The observation
+    carries the state one forcing period ago, ``(x(t-T), v(t-T))``, and the reward is
+
+        r = -((x - x(t-T))^2 + (v - v(t-T))^2) / x_scale^2 - effort_weight * a^2
+
+    where ``a = u/u_max`` is the normalized action and ``x_scale`` the homoclinic excursion
+    ``x_max`` (1 when the system has no double well). Before one period has elapsed the delayed
+    state is the initial state.
+``jump`` (code 1)
+    Drive the oscillator into the commanded well ``target`` in {-1, +1} (in the observation)
+    and keep it there; the command flips every ``command_periods`` forcing periods. Reward
+
+        r = 1[sgn(x) = target and H(x, v) < 0] - 0.25 * (x/x_b - target)^2 - effort_weight * a^2
+
+    with ``x_b`` the well bottom (1 when the system has no double well) and ``H`` the
+    unperturbed energy (the barrier top is H = 0): the first term pays for being captured in
+    the target well, the second is a dense guide toward it.
+
+Shaping (``shaping`` kwarg of the envs, off by default) and the safety cost live here too; the
+Melnikov-based terms are added by the Melnikov issue. Termination (both tasks): ``|x| > x_bound``
+or ``|v| > v_bound`` ("out_of_bounds") or a non-finite state ("non_finite"), with reward
+``-termination_penalty``; a non-finite state is never reported (the last finite one is).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .dynamics import _rk4
+
+__all__ = [
+    "TASKS",
+    "TASK_DEFAULTS",
+    "OBS_DIM",
+    "TERMINATION_REASONS",
+    "step_single",
+    "post_step_batch",
+    "reset_batch",
+    "write_obs",
+    "draw_initial",
+    "target_at",
+]
+
+TASKS = {"suppress": 0, "jump": 1}
+#: Observation size per task: suppress (x, v, cos, sin, x(t-T), v(t-T)); jump (x, v, cos, sin, target).
+OBS_DIM = {"suppress": 6, "jump": 5}
+#: Default reward settings per task (env kwargs override them).
+TASK_DEFAULTS = {
+    "suppress": {"effort_weight": 0.5},
+    "jump": {"effort_weight": 0.1},
+}
+#: Codes returned by the kernels in ``status``: 0 = running.
+TERMINATION_REASONS = {1: "out_of_bounds", 2: "non_finite"}
+
+
+@njit(cache=True, inline="always")
+def target_at(target0, k, command_steps):
+    """Commanded well after ``k`` control steps: ``target0`` flipped every ``command_steps``."""
+    if (k // command_steps) % 2 == 0:
+        return target0
+    return -target0
+
+
+@njit(cache=True, inline="always")
+def _energy(x, v, delta, gamma, q):
+    return 0.5 * v * v + 0.5 * delta * x * x + gamma * abs(x) ** q / q
+
+
+@njit(cache=True, inline="always")
+def _post(task, x_old, v_old, x, v, xd, vd, target, a, delta, gamma, q,
+          x_scale, x_b, effort_w, x_bound, v_bound, penalty):
+    """Reward, energy and status after a step from (x_old, v_old) to (x, v).
+
+    Returns ``(x, v, H, reward, status)`` with a non-finite state replaced by the old one.
+    """
+    status = 0
+    if not (math.isfinite(x) and math.isfinite(v)):
+        status = 2
+        x = x_old
+        v = v_old
+    elif abs(x) > x_bound or abs(v) > v_bound:
+        status = 1
+    H = _energy(x, v, delta, gamma, q)
+    if status != 0:
+        return x, v, H, -penalty, status
+    if task == 0:
+        dx = x - xd
+        dv = v - vd
+        r = -(dx * dx + dv * dv) / (x_scale * x_scale) - effort_w * a * a
+    else:
+        inside = 1.0 if (x * target > 0.0 and H < 0.0) else 0.0
+        e = x / x_b - target
+        r = inside - 0.25 * e * e - effort_w * a * a
+    return x, v, H, r, status
+
+
+@njit(cache=True)
+def step_single(task, x, v, c, s, k, a, u_max, h, n, cd, sd, P, pm, qm, buf_x, buf_v,
+                target, x_scale, x_b, effort_w, x_bound, v_bound, penalty):
+    """One control step of one env: ``n`` RK4 substeps with u = u_max*a held, then the task.
+
+    ``(c, s)`` is the forcing phase at the start; it is advanced by the exact rotation
+    ``(cd, sd)`` of one control interval. ``buf_x, buf_v`` (length = control steps per period)
+    hold the last period of states and are updated in place.
+
+    Returns ``(x, v, c, s, xd, vd, H, reward, status)``.
+    """
+    alpha, p, qe, delta, gamma, mu, w = P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], P[6]
+    ch = math.cos(0.5 * w * h)
+    sh = math.sin(0.5 * w * h)
+    u = u_max * a
+    xn, vn, cn, sn = x, v, c, s
+    for _ in range(n):
+        xn, vn, cn, sn = _rk4(xn, vn, cn, sn, u, h, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm)
+    m = buf_x.shape[0]
+    j = (k + 1) % m
+    xd = buf_x[j]
+    vd = buf_v[j]
+    xn, vn, H, r, status = _post(task, x, v, xn, vn, xd, vd, target, a, delta, gamma, P[2],
+                                 x_scale, x_b, effort_w, x_bound, v_bound, penalty)
+    buf_x[j] = xn
+    buf_v[j] = vn
+    return xn, vn, c * cd - s * sd, s * cd + c * sd, xd, vd, H, r, status
+
+
+@njit(cache=True, inline="always")
+def _clip(y, hi):
+    return min(max(y, -hi), hi)
+
+
+@njit(cache=True)
+def write_obs(task, x, v, c, s, xd, vd, target, x_bound, v_bound, out):
+    """Fill the float32 observation rows ``out[i]`` (clipped to the observation space)."""
+    for i in range(x.shape[0]):
+        out[i, 0] = _clip(x[i], x_bound)
+        out[i, 1] = _clip(v[i], v_bound)
+        out[i, 2] = _clip(c[i], 1.0)
+        out[i, 3] = _clip(s[i], 1.0)
+        if task == 0:
+            out[i, 4] = _clip(xd[i], x_bound)
+            out[i, 5] = _clip(vd[i], v_bound)
+        else:
+            out[i, 4] = target[i]
+
+
+@njit(cache=True)
+def post_step_batch(task, x_old, v_old, x, v, c, s, cd, sd, k, a, P, buf_x, buf_v, target0,
+                    command_steps, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
+                    H_out, r_out, status_out, target_out, obs_out):
+    """Task part of a vector-env step, after the batched RK4 kernel moved ``x, v`` in place.
+
+    ``c, s`` (phase at the start of the interval) are advanced by the rotation ``(cd, sd)``;
+    ``k`` (control steps since reset) is incremented; ``buf_x, buf_v`` have shape
+    ``(control_steps_per_period, N)``. Fills energy, reward, status, the new target and the
+    observations.
+    """
+    delta, gamma, q = P[3], P[4], P[2]
+    m = buf_x.shape[0]
+    for i in range(x.shape[0]):
+        ki = k[i]
+        j = (ki + 1) % m
+        xd = buf_x[j, i]
+        vd = buf_v[j, i]
+        tg = target_at(target0[i], ki, command_steps)
+        xn, vn, H, r, st = _post(task, x_old[i], v_old[i], x[i], v[i], xd, vd, tg, a[i],
+                                 delta, gamma, q, x_scale, x_b, effort_w, x_bound, v_bound, penalty)
+        x[i] = xn
+        v[i] = vn
+        buf_x[j, i] = xn
+        buf_v[j, i] = vn
+        ci = c[i]
+        si = s[i]
+        c[i] = ci * cd - si * sd
+        s[i] = si * cd + ci * sd
+        k[i] = ki + 1
+        tg = target_at(target0[i], ki + 1, command_steps)
+        H_out[i] = H
+        r_out[i] = r
+        status_out[i] = st
+        target_out[i] = tg
+        obs_out[i, 0] = _clip(xn, x_bound)
+        obs_out[i, 1] = _clip(vn, v_bound)
+        obs_out[i, 2] = _clip(c[i], 1.0)
+        obs_out[i, 3] = _clip(s[i], 1.0)
+        if task == 0:
+            obs_out[i, 4] = _clip(xd, x_bound)
+            obs_out[i, 5] = _clip(vd, v_bound)
+        else:
+            obs_out[i, 4] = tg
+
+
+def draw_initial(rng: np.random.Generator, init_x: float, init_v: float):
+    """Initial ``(x0, v0, target0)``: x0 ~ U(-init_x, init_x), v0 ~ U(-init_v, init_v), target ±1.
+
+    One generator per env, always three draws in this order, so single and vector envs seeded
+    alike start alike whatever the options override.
+    """
+    x0 = rng.uniform(-init_x, init_x)
+    v0 = rng.uniform(-init_v, init_v)
+    target0 = 1.0 if rng.random() < 0.5 else -1.0
+    return float(x0), float(v0), target0
+
+
+def reset_batch(idx, x0, v0, t0, omega, x, v, c, s, k, buf_x, buf_v):
+    """Put envs ``idx`` at ``(x0, v0)`` at time ``t0`` (arrays over ``idx``), in place."""
+    x[idx] = x0
+    v[idx] = v0
+    c[idx] = np.cos(omega * t0)
+    s[idx] = np.sin(omega * t0)
+    k[idx] = 0
+    buf_x[:, idx] = x0
+    buf_v[:, idx] = v0
