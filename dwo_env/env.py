@@ -123,6 +123,10 @@ def make_settings(**kwargs) -> EnvSettings:
     for name in ("u_max", "max_periods", "x_bound", "v_bound", "command_periods"):
         if name in s:
             s[name] = _positive(name, s[name])
+    for name in ("x_bound", "v_bound"):
+        if name in s and s[name] > 1e30:
+            raise ValueError(f"{name}={s[name]!r} is out of range: allowed 0 < {name} <= 1e30 "
+                             "(observations are float32)")
     for name in ("init_x", "init_v", "termination_penalty"):
         if name in s:
             s[name] = _positive(name, s[name], allow_zero=True)
@@ -307,7 +311,8 @@ class DoubleWellEnv(gym.Env):
         self._buf_x[:] = x0
         self._buf_v[:] = v0
         self._trail = [(x0, v0)]
-        H = float(dynamics.energy(x0, v0, self.params.delta, self.params.gamma, self.params.q))
+        H = float(tasks.energy_batch(np.array([x0]), np.array([v0]), self.params.delta, self.params.gamma,
+                                     self.params.q)[0])
         target = self._target()
         if self.render_mode == "human":
             self.render()

@@ -137,6 +137,15 @@ def step_single(task, x, v, c, s, k, a, u_max, h, n, cd, sd, P, pm, qm, buf_x, b
     return xn, vn, c * cd - s * sd, s * cd + c * sd, xd, vd, H, r, status
 
 
+@njit(cache=True)
+def energy_batch(x, v, delta, gamma, q):
+    """``H(x_i, v_i)`` for arrays (same operations as the step kernels)."""
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        out[i] = _energy(x[i], v[i], delta, gamma, q)
+    return out
+
+
 @njit(cache=True, inline="always")
 def _clip(y, hi):
     return min(max(y, -hi), hi)

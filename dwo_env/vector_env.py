@@ -160,7 +160,7 @@ class DoubleWellVectorEnv(VectorEnv):
 
     def _energy(self):
         P = self.params
-        return 0.5 * self._v**2 + P.potential(self._x)
+        return tasks.energy_batch(self._x, self._v, P.delta, P.gamma, P.q)
 
     def _targets_now(self):
         st = self.settings

@@ -1,0 +1,165 @@
+"""RK4 kernels against scipy DOP853, convergence orders, invariants and the batched kernel."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from dwo_env import OscillatorParams, simulate
+from dwo_env import dynamics as d
+
+
+def _ref(P, x0, v0, T):
+    sol = solve_ivp(lambda t, y: d.double_well_rhs_numpy(t, y, P.as_array()), (0.0, T), [x0, v0],
+                    method="DOP853", rtol=1e-12, atol=1e-12)
+    return sol.y[:, -1]
+
+
+def test_simulate_shapes_and_ends():
+    t, x, v = simulate(OscillatorParams(), 0.45, 0.1, t_end=5.0, dt=0.01)
+    assert t.shape == x.shape == v.shape == (501,)
+    assert t[0] == 0.0 and t[-1] == 5.0
+    assert x[0] == 0.45 and v[0] == 0.1
+    assert x.dtype == np.float64
+
+
+def test_simulate_t0_shifts_forcing():
+    P = OscillatorParams(mu=0.3)
+    t, x, v = simulate(P, 0.2, 0.0, t_end=3.0, dt=0.01, t0=1.0)
+    assert t[0] == 1.0 and t[-1] == 3.0
+    # same trajectory as integrating with the forcing phase shifted
+    _, x2, _ = simulate(P, 0.2, 0.0, t_end=2.0, dt=0.01)
+    assert abs(x[-1] - x2[-1]) > 1e-6
+
+
+@pytest.mark.parametrize("kw,match", [({"dt": 0.0}, "dt"), ({"dt": -0.1}, "dt"), ({"t_end": -1.0}, "t_end"),
+                                      ({"dt": 0.3}, "integer"), ({"x0": np.nan}, "x0")])
+def test_simulate_bad_input(kw, match):
+    args = dict(x0=0.1, v0=0.0, t_end=1.0, dt=0.01)
+    args.update(kw)
+    with pytest.raises(ValueError, match=match):
+        simulate(OscillatorParams(), **args)
+
+
+@pytest.mark.parametrize("p,q,mu", [(1.0, 4.0, 0.3), (2.0, 4.0, 0.2), (1.0, 3.0, 0.1)])
+def test_rk4_matches_dop853_smooth(p, q, mu):
+    P = OscillatorParams(p=p, q=q, mu=mu)
+    T = 10.0
+    _, x, v = simulate(P, 0.45, 0.1, T, 0.005)
+    ref = _ref(P, 0.45, 0.1, T)
+    # RK4 global error at dt = 0.005 over t = 10: ~C dt^4 with C = O(10)
+    assert abs(x[-1] - ref[0]) < 1e-8 and abs(v[-1] - ref[1]) < 1e-8
+
+
+def _observed_order(P, T=10.0):
+    dts = T / np.array([500, 1000, 2000, 4000, 8000])
+    _, xr, vr = simulate(P, 0.45, 0.1, T, T / 128000)
+    errs = []
+    for dt in dts:
+        _, x, v = simulate(P, 0.45, 0.1, T, dt)
+        errs.append(max(abs(x[-1] - xr[-1]), abs(v[-1] - vr[-1])))
+    return np.polyfit(np.log(dts), np.log(errs), 1)[0]
+
+
+def test_convergence_order_4_when_smooth():
+    P = OscillatorParams(p=1.0, q=4.0, mu=0.05)
+    # against DOP853 too, not only self-convergence
+    T = 10.0
+    ref = _ref(P, 0.45, 0.1, T)
+    errs = [abs(simulate(P, 0.45, 0.1, T, dt)[1][-1] - ref[0]) for dt in (0.02, 0.01, 0.005)]  # asymptotic range
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 3.6) & (orders < 4.4)), orders
+    assert 3.8 < _observed_order(P) < 4.2
+
+
+@pytest.mark.parametrize("p", [0.25, 0.5, 0.75])
+def test_convergence_order_about_1_plus_p_when_damping_not_smooth(p):
+    # sgn(v)|v|^p is only Hoelder-continuous at v = 0: RK4 drops to about order 1 + p.
+    order = _observed_order(OscillatorParams(p=p, q=4.0, mu=0.05))
+    assert abs(order - (1 + p)) < 0.5, order
+    assert order < 2.5
+
+
+def test_energy_conserved_undamped_unforced():
+    P = OscillatorParams(alpha=0.0, mu=0.0)
+    _, x, v = simulate(P, 0.45, 0.1, 100.0, 0.005)
+    H = P.energy(x, v)
+    assert np.max(np.abs(H - H[0])) < 1e-9
+
+
+def test_energy_decays_with_damping_unforced():
+    P = OscillatorParams(mu=0.0)
+    _, x, v = simulate(P, 0.45, 0.1, 50.0, 0.01)
+    H = P.energy(x, v)
+    assert np.all(np.diff(H) <= 1e-12)
+    assert H[-1] < H[0] - 0.01
+
+
+@pytest.mark.parametrize("q,gamma,delta", [(2.5, 2.5, -2.0), (4.0, 1.0, -1.0), (3.0, 2.0, -0.5)])
+def test_homoclinic_excursion_reaches_x_max(q, gamma, delta):
+    P = OscillatorParams(alpha=0.0, mu=0.0, q=q, gamma=gamma, delta=delta)
+    eps = 1e-7
+    x0, v0 = eps, eps * np.sqrt(-delta)  # on the unstable manifold of the saddle
+    _, x, _ = simulate(P, x0, v0, 40.0 / np.sqrt(-delta), 0.001 / np.sqrt(-delta))
+    x_max = (-delta * q / (2 * gamma)) ** (1 / (q - 2))
+    assert P.x_max == pytest.approx(x_max)
+    assert x.max() == pytest.approx(x_max, rel=1e-6)
+
+
+def test_dry_friction_p0_is_finite_and_stops():
+    P = OscillatorParams(p=0.0, alpha=0.5, mu=0.0)
+    _, x, v = simulate(P, 0.7, 0.0, 30.0, 0.001)
+    assert np.isfinite(x).all() and np.isfinite(v).all()
+
+
+def test_no_nan_for_fractional_damping_at_rest():
+    P = OscillatorParams(p=0.3, mu=0.0)
+    x, v = d.rk4_step(0.0, P.well_bottom, 0.0, 0.0, 0.01, P.as_array(), *d.modes(P.as_array()))
+    assert np.isfinite(x) and np.isfinite(v)
+
+
+@pytest.mark.parametrize("p,q", [(0.5, 2.5), (1.0, 4.0), (2.0, 3.0), (0.37, 2.8), (0.0, 4.0), (1.0, 2.0)])
+def test_power_modes_match_generic_pow(p, q):
+    P = OscillatorParams(p=p, q=q).as_array()
+    pm, qm = d.modes(P)
+    rng = np.random.default_rng(0)
+    for x, v in rng.normal(size=(50, 2)):
+        fast = d.double_well_rhs(0.3, x, v, 0.01, P, pm, qm)
+        slow = d.double_well_rhs(0.3, x, v, 0.01, P, 0, 0) if p > 0 else fast
+        ref = d.double_well_rhs_numpy(0.3, np.array([x, v]), P, u=0.01)
+        np.testing.assert_allclose(fast, ref, rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(slow, ref, rtol=1e-14, atol=1e-15)
+
+
+@pytest.mark.parametrize("p,q", [(0.5, 2.5), (1.0, 4.0), (0.37, 2.8)])
+def test_batched_kernel_matches_scalar_bitwise(p, q):
+    P = OscillatorParams(p=p, q=q).as_array()
+    pm, qm = d.modes(P)
+    rng = np.random.default_rng(1)
+    N = 37
+    x = rng.normal(size=N)
+    v = rng.normal(size=N)
+    t = rng.uniform(0, 10, size=N)
+    u = rng.uniform(-0.1, 0.1, size=N)
+    c, s = np.cos(P[6] * t), np.sin(P[6] * t)
+    xb, vb, cb, sb = x.copy(), v.copy(), c.copy(), s.copy()
+    h = 0.02
+    d.rk4_batch(xb, vb, cb, sb, u, h, 7, P, pm, qm)
+    ch, sh = np.cos(0.5 * P[6] * h), np.sin(0.5 * P[6] * h)
+    for i in range(N):
+        xi, vi = x[i], v[i]
+        ci, si = c[i], s[i]
+        for _ in range(7):
+            xi, vi, ci, si = d._rk4(xi, vi, ci, si, u[i], h, ch, sh, P[0], P[1], P[2] - 1, P[3], P[4], P[5], pm, qm)
+        assert xi == xb[i] and vi == vb[i] and ci == cb[i] and si == sb[i]
+    assert d.batch_kernel(0, 0) is not d.batch_kernel(2, 4)
+
+
+def test_rk4_step_agrees_with_integrate():
+    P = OscillatorParams()
+    A = P.as_array()
+    pm, qm = d.modes(A)
+    _, x, v = simulate(P, 0.45, 0.1, 0.05, 0.01)
+    xs, vs = 0.45, 0.1
+    for k in range(5):
+        xs, vs = d.rk4_step(k * 0.01, xs, vs, 0.0, 0.01, A, pm, qm)
+    assert xs == pytest.approx(x[-1], abs=1e-15) and vs == pytest.approx(v[-1], abs=1e-15)

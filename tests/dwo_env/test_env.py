@@ -1,0 +1,221 @@
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import dwo_env
+from dwo_env.env import DoubleWellEnv
+
+
+@pytest.fixture(params=["suppress", "jump"])
+def task(request):
+    return request.param
+
+
+def test_registered_and_reachable_by_module_prefix():
+    env = gym.make("dwo_env:DoubleWell-v0")
+    assert isinstance(env.unwrapped, DoubleWellEnv)
+    assert gym.spec("DoubleWell-v0").max_episode_steps == 2000
+
+
+def test_gymnasium_check_env_no_warnings(task):
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(DoubleWellEnv(task=task), skip_render_check=True)
+
+
+def test_sb3_check_env_no_warnings(task):
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(DoubleWellEnv(task=task), warn=True)
+
+
+def test_spaces(task):
+    env = gym.make("DoubleWell-v0", task=task)
+    assert env.action_space == gym.spaces.Box(-1, 1, (1,), np.float32)
+    assert env.observation_space.dtype == np.float32
+    assert env.observation_space.shape == ((6,) if task == "suppress" else (5,))
+    assert env.unwrapped.u_max == 0.1
+
+
+def _rollout(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, False, False, info)]
+    for a in actions:
+        out.append(env.step(a))
+    return out
+
+
+def test_seeded_determinism(task):
+    actions = np.random.default_rng(3).uniform(-1.2, 1.2, size=(300, 1)).astype(np.float32)
+    r1 = _rollout(gym.make("DoubleWell-v0", task=task), 42, actions)
+    r2 = _rollout(gym.make("DoubleWell-v0", task=task), 42, actions)
+    for a, b in zip(r1, r2):
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:4] == b[1:4]
+        assert a[4] == b[4]
+    r3 = _rollout(gym.make("DoubleWell-v0", task=task), 43, actions)
+    assert not np.array_equal(r1[0][0], r3[0][0])
+
+
+def test_info_carries_exact_state_and_matches_simulate():
+    env = gym.make("DoubleWell-v0", mu=0.24)
+    obs, info = env.reset(options={"x0": 0.45, "v0": 0.1, "t0": 0.0})
+    assert (info["x"], info["v"], info["t"]) == (0.45, 0.1, 0.0)
+    for _ in range(20):  # one forcing period with u = 0
+        obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+    P = env.unwrapped.params
+    t, x, v = dwo_env.simulate(P, 0.45, 0.1, P.period, P.period / 200)
+    assert info["t"] == pytest.approx(P.period, rel=1e-14)
+    assert info["x"] == pytest.approx(x[-1], abs=1e-12) and info["v"] == pytest.approx(v[-1], abs=1e-12)
+    assert isinstance(info["x"], float)
+    assert info["energy"] == pytest.approx(float(P.energy(info["x"], info["v"])), abs=1e-14)
+    assert info["well"] == np.sign(info["x"]) and info["in_well"] == (info["energy"] < 0)
+    np.testing.assert_allclose(obs[:2], [info["x"], info["v"]], rtol=1e-6)
+    np.testing.assert_allclose(obs[2:4], [np.cos(P.omega * info["t"]), np.sin(P.omega * info["t"])], atol=1e-6)
+    # delayed state after exactly one period is the initial state
+    np.testing.assert_allclose(obs[4:], [0.45, 0.1], rtol=1e-6)
+
+
+def test_action_clipped_and_reported():
+    env = gym.make("DoubleWell-v0", u_max=0.2)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([3.0], np.float32))
+    assert info["u"] == pytest.approx(0.2) and info["saturated"]
+    _, _, _, _, info = env.step(np.array([-0.5], np.float32))
+    assert info["u"] == pytest.approx(-0.1) and not info["saturated"]
+
+
+def test_suppress_reward_formula():
+    env = gym.make("DoubleWell-v0", effort_weight=0.5)
+    env.reset(options={"x0": 0.3, "v0": 0.2})
+    obs, r, *_ , info = env.step(np.array([0.4], np.float32))
+    xd, vd = 0.3, 0.2  # delayed state is the initial one during the first period
+    expected = -((info["x"] - xd) ** 2 + (info["v"] - vd) ** 2) / env.unwrapped.params.x_max ** 2 - 0.5 * 0.4 ** 2
+    assert r == pytest.approx(expected, rel=1e-6)
+
+
+def test_jump_target_flips_and_reward():
+    env = gym.make("DoubleWell-v0", task="jump", command_periods=1.0)
+    obs, info = env.reset(seed=0, options={"target_well": 1, "x0": 0.64, "v0": 0.0})
+    assert obs[4] == 1 and info["target_well"] == 1
+    rewards = []
+    for k in range(20):
+        obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+        rewards.append(r)
+    assert info["target_well"] == -1 and obs[4] == -1
+    assert rewards[0] > 0.5  # captured in the commanded (right) well near its bottom
+
+
+def test_truncation_by_time_limit():
+    env = gym.make("DoubleWell-v0", max_periods=2, max_episode_steps=40)
+    env.reset(seed=0)
+    for k in range(40):
+        _, _, term, trunc, _ = env.step(np.zeros(1, np.float32))
+        assert not term
+        assert trunc == (k == 39)
+
+
+def test_divergence_terminates_without_nan():
+    # gamma < 0: the quartic term pushes outward, the trajectory escapes
+    env = gym.make("DoubleWell-v0", gamma=-1.0, q=4.0, x_bound=5.0, v_bound=50.0, substeps=2)
+    obs, _ = env.reset(options={"x0": 2.0, "v0": 1.0})
+    for _ in range(2000):
+        obs, r, term, trunc, info = env.step(np.ones(1, np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(r)
+        if term:
+            break
+    assert term and info["termination"] in ("out_of_bounds", "non_finite")
+    assert env.observation_space.contains(obs)
+
+
+def test_non_finite_state_never_reported():
+    # a huge step makes RK4 blow up to inf/nan in one interval
+    env = DoubleWellEnv(gamma=-10.0, q=6.0, x_bound=1e30, v_bound=1e30, substeps=1,
+                        control_steps_per_period=1)
+    env.reset(options={"x0": 1e20, "v0": 0.0})
+    for _ in range(10):
+        obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(r) and np.isfinite(info["x"])
+        if term:
+            break
+    assert term and info["termination"] == "non_finite"
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"u_max": 0.0}, "u_max"), ({"u_max": -1.0}, "u_max"), ({"u_max": np.nan}, "u_max"),
+    ({"substeps": 0}, "substeps"), ({"substeps": 2.5}, "substeps"),
+    ({"control_steps_per_period": 0}, "control_steps_per_period"), ({"max_periods": 0}, "max_periods"),
+    ({"task": "dance"}, "task"), ({"x_bound": -1}, "x_bound"), ({"omega": 0.0}, "omega"),
+    ({"p": -1.0}, "p"), ({"alpha": np.inf}, "alpha"), ({"bogus": 1}, "bogus"),
+    ({"render_mode": "ansi"}, "render_mode"), ({"effort_weight": -1.0}, "effort_weight"),
+    ({"shaping": "yes"}, "shaping"),
+])
+def test_bad_kwargs(kw, match):
+    with pytest.raises(ValueError, match=match):
+        DoubleWellEnv(**kw)
+
+
+def test_bad_actions_and_order():
+    env = DoubleWellEnv()
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(np.zeros(1))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan]))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.inf]))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(2))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros((1, 1, 1)))
+
+
+def test_bad_reset_options():
+    env = DoubleWellEnv(task="jump")
+    with pytest.raises(ValueError, match="x0"):
+        env.reset(options={"x0": np.nan})
+    with pytest.raises(ValueError, match="unknown"):
+        env.reset(options={"y0": 1.0})
+    with pytest.raises(ValueError, match="target_well"):
+        env.reset(options={"target_well": 0})
+
+
+def test_pickle_roundtrip_continues_identically():
+    env = DoubleWellEnv(task="jump")
+    env.reset(seed=5)
+    for _ in range(10):
+        env.step(np.array([0.3], np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    a = np.array([-0.7], np.float32)
+    o1 = env.step(a)
+    o2 = clone.step(a)
+    np.testing.assert_array_equal(o1[0], o2[0])
+    assert o1[1:] == o2[1:]
+
+
+def test_render_rgb_array_headless():
+    env = gym.make("DoubleWell-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(1, np.float32))
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3 and img.std() > 0
+    env.close()
+
+
+def test_render_human_headless(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    env = gym.make("DoubleWell-v0", render_mode="human")
+    env.reset(seed=0)
+    _, _, _, _, _ = env.step(np.zeros(1, np.float32))
+    assert env.render() is None
+    env.close()
+    assert DoubleWellEnv.metadata["render_fps"] > 0
