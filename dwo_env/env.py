@@ -250,14 +250,15 @@ class DoubleWellEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = st.observation_space()
         # kernel arguments, packed once
-        self._P = st.params.as_array()
-        self._pm, self._qm = dynamics.modes(self._P)
-        self._cd, self._sd = st.rotation()
-        self._h = st.h
+        P = st.params.as_array()
+        pm, qm = dynamics.modes(P)
+        self._cfg = tasks.pack_cfg(st, P, pm, qm)
+        self._state = np.zeros(tasks.STATE_LEN)
+        self._buf = np.zeros((2, st.control_steps_per_period))
         self._obs_high = self.observation_space.high.astype(np.float64)
-        m = st.control_steps_per_period
-        self._buf_x = np.zeros(m)
-        self._buf_v = np.zeros(m)
+        self._jump = st.task == "jump"
+        self._max_steps = st.max_steps
+        self._command_steps = st.command_steps
         self._k = None  # None until reset
         self._trail: list[tuple[float, float]] = []
         self._fig = None
@@ -268,23 +269,10 @@ class DoubleWellEnv(gym.Env):
         """Current time ``t0 + k*dt``."""
         return self._t0 + self._k * self.dt
 
-    def _target(self) -> float:
-        return tasks.target_at(self._target0, self._k, self.settings.command_steps)
-
-    def _obs(self, xd, vd, target):
-        x, v = self._x, self._v
-        hi = self._obs_high
-        if self.task == "suppress":
-            o = (x, v, self._c, self._s, xd, vd)
-        else:
-            o = (x, v, self._c, self._s, target)
-        return np.clip(np.array(o, dtype=np.float64), -hi, hi).astype(np.float32)
-
-    def _info(self, u, sat, H, target):
-        x = self._x
-        info = {"t": self.t, "x": x, "v": self._v, "u": u, "saturated": sat, "energy": H,
-                "well": (x > 0) - (x < 0), "in_well": H < 0.0}
-        if self.task == "jump":
+    def _info(self, x, v, u, sat, H, target):
+        info = {"t": self._t0 + self._k * self.dt, "x": x, "v": v, "u": u, "saturated": sat,
+                "energy": H, "well": (x > 0) - (x < 0), "in_well": H < 0.0}
+        if self._jump:
             info["target_well"] = int(target)
         return info
 
@@ -305,35 +293,43 @@ class DoubleWellEnv(gym.Env):
                 if options["target_well"] not in (-1, 1):
                     raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1")
                 target0 = float(options["target_well"])
-        self._x, self._v, self._t0, self._k, self._target0 = x0, v0, t0, 0, target0
         w = self.params.omega
-        self._c, self._s = math.cos(w * t0), math.sin(w * t0)
-        self._buf_x[:] = x0
-        self._buf_v[:] = v0
+        self._state[:] = (x0, v0, math.cos(w * t0), math.sin(w * t0), 0.0, target0)
+        self._buf[0] = x0
+        self._buf[1] = v0
+        self._x, self._v, self._t0, self._k = x0, v0, t0, 0
         self._trail = [(x0, v0)]
-        H = float(tasks.energy_batch(np.array([x0]), np.array([v0]), self.params.delta, self.params.gamma,
-                                     self.params.q)[0])
-        target = self._target()
+        P = self.params
+        H = float(tasks.energy_batch(np.array([x0]), np.array([v0]), P.delta, P.gamma, P.q)[0])
+        target = target0
+        c, s = self._state[2], self._state[3]
+        hi = self._obs_high
+        o = (x0, v0, c, s, target) if self._jump else (x0, v0, c, s, x0, v0)
+        obs = np.clip(np.array(o), -hi, hi).astype(np.float32)
         if self.render_mode == "human":
             self.render()
-        return self._obs(x0, v0, target), self._info(0.0, False, H, target)
+        return obs, self._info(x0, v0, 0.0, False, H, target)
 
     def step(self, action):
         if self._k is None:
             raise RuntimeError("DoubleWellEnv.step() called before reset(); call env.reset() first")
-        a, u, sat = check_action(action, self.u_max)
-        st = self.settings
-        target = self._target()
-        (x, v, c, s, xd, vd, H, r, status) = tasks.step_single(
-            st.task_code, self._x, self._v, self._c, self._s, self._k, a, self.u_max, self._h,
-            st.substeps, self._cd, self._sd, self._P, self._pm, self._qm, self._buf_x, self._buf_v,
-            target, st.x_scale, st.x_b, st.effort, st.x_bound, st.v_bound, st.termination_penalty)
-        self._x, self._v, self._c, self._s = x, v, c, s
+        # fast path of check_action for the usual (1,) array
+        if type(action) is np.ndarray and action.shape == (1,):
+            a = float(action[0])
+            if not math.isfinite(a):
+                raise ValueError(f"action={a!r} is not finite; allowed: a finite number (clipped to [-1, 1])")
+            sat = a > 1.0 or a < -1.0
+            if sat:
+                a = 1.0 if a > 1.0 else -1.0
+            u = self.u_max * a
+        else:
+            a, u, sat = check_action(action, self.u_max)
+        obs, x, v, r, H, status, target = tasks.step_packed(a, self._state, self._cfg, self._buf)
+        self._x = x
+        self._v = v
         self._k += 1
+        info = self._info(x, v, u, sat, H, target)
         terminated = status != 0
-        truncated = self._k >= st.max_steps
-        new_target = self._target()
-        info = self._info(u, sat, H, new_target)
         if terminated:
             info["termination"] = tasks.TERMINATION_REASONS[status]
         if self.render_mode is not None:
@@ -341,7 +337,7 @@ class DoubleWellEnv(gym.Env):
             del self._trail[:-200]
             if self.render_mode == "human":
                 self.render()
-        return self._obs(xd, vd, new_target), r, terminated, truncated, info
+        return obs, r, terminated, self._k >= self._max_steps, info
 
     # ------------------------------------------------------------------ rendering
     def render(self):

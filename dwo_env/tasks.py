@@ -2,7 +2,7 @@
 
 Pure functions shared by :class:`dwo_env.env.DoubleWellEnv` and
 :class:`dwo_env.vector_env.DoubleWellVectorEnv`: the single env calls the scalar kernel
-:func:`step_single`, the vector env the batched RK4 kernel of :mod:`dwo_env.dynamics` followed by
+:func:`step_packed`, the vector env the batched RK4 kernel of :mod:`dwo_env.dynamics` followed by
 :func:`post_step_batch`. Both evaluate the same inline function :func:`_post`, so the two envs
 cannot drift apart (they agree bitwise; tested).
 
@@ -47,7 +47,8 @@ __all__ = [
     "TASK_DEFAULTS",
     "OBS_DIM",
     "TERMINATION_REASONS",
-    "step_single",
+    "step_packed",
+    "pack_cfg",
     "post_step_batch",
     "reset_batch",
     "write_obs",
@@ -81,6 +82,11 @@ def _energy(x, v, delta, gamma, q):
 
 
 @njit(cache=True, inline="always")
+def _clip(y, hi):
+    return min(max(y, -hi), hi)
+
+
+@njit(cache=True, inline="always")
 def _post(task, x_old, v_old, x, v, xd, vd, target, a, delta, gamma, q,
           x_scale, x_b, effort_w, x_bound, v_bound, penalty):
     """Reward, energy and status after a step from (x_old, v_old) to (x, v).
@@ -108,33 +114,74 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, a, delta, gamma, q,
     return x, v, H, r, status
 
 
+# Layout of the packed arrays of the single-env kernel (one call per env step: few arguments
+# keep numba's dispatch cheap).
+#: cfg = [task, u_max, h, substeps, cd, sd, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
+#:        command_steps, pm, qm, alpha, p, q, delta, gamma, mu, omega]
+CFG_LEN = 22
+#: state = [x, v, c, s, k, target0]
+STATE_LEN = 6
+
+
+def pack_cfg(settings, P, pm, qm) -> np.ndarray:
+    """The ``cfg`` array of :func:`step_packed` for validated env settings."""
+    st = settings
+    cd, sd = st.rotation()
+    head = [TASKS[st.task], st.u_max, st.h, st.substeps, cd, sd, st.x_scale, st.x_b, st.effort,
+            st.x_bound, st.v_bound, st.termination_penalty, st.command_steps, pm, qm]
+    return np.array(head + list(P), dtype=np.float64)
+
+
 @njit(cache=True)
-def step_single(task, x, v, c, s, k, a, u_max, h, n, cd, sd, P, pm, qm, buf_x, buf_v,
-                target, x_scale, x_b, effort_w, x_bound, v_bound, penalty):
-    """One control step of one env: ``n`` RK4 substeps with u = u_max*a held, then the task.
+def step_packed(a, state, cfg, buf):
+    """One control step of one env (``n`` RK4 substeps with u = u_max*a held, then the task).
 
-    ``(c, s)`` is the forcing phase at the start; it is advanced by the exact rotation
-    ``(cd, sd)`` of one control interval. ``buf_x, buf_v`` (length = control steps per period)
-    hold the last period of states and are updated in place.
+    ``state`` (see STATE_LEN) is advanced in place; the forcing phase by the exact rotation of
+    one control interval. ``buf`` (shape (2, control steps per period)) holds the last period of
+    states (x in row 0, v in row 1), updated in place.
 
-    Returns ``(x, v, c, s, xd, vd, H, reward, status)``.
+    Returns ``(obs, x, v, reward, H, status, target)`` with ``obs`` float32 (clipped to the space).
     """
-    alpha, p, qe, delta, gamma, mu, w = P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], P[6]
+    task = int(cfg[0])
+    u_max, h, n, cd, sd = cfg[1], cfg[2], int(cfg[3]), cfg[4], cfg[5]
+    x_scale, x_b, effort_w, x_bound, v_bound, penalty = cfg[6], cfg[7], cfg[8], cfg[9], cfg[10], cfg[11]
+    command_steps, pm, qm = int(cfg[12]), int(cfg[13]), int(cfg[14])
+    alpha, p, q, delta, gamma, mu, w = cfg[15], cfg[16], cfg[17], cfg[18], cfg[19], cfg[20], cfg[21]
+    x, v, c, s, k, target0 = state[0], state[1], state[2], state[3], int(state[4]), state[5]
     ch = math.cos(0.5 * w * h)
     sh = math.sin(0.5 * w * h)
     u = u_max * a
     xn, vn, cn, sn = x, v, c, s
     for _ in range(n):
-        xn, vn, cn, sn = _rk4(xn, vn, cn, sn, u, h, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm)
-    m = buf_x.shape[0]
+        xn, vn, cn, sn = _rk4(xn, vn, cn, sn, u, h, ch, sh, alpha, p, q - 1.0, delta, gamma, mu, pm, qm)
+    m = buf.shape[1]
     j = (k + 1) % m
-    xd = buf_x[j]
-    vd = buf_v[j]
-    xn, vn, H, r, status = _post(task, x, v, xn, vn, xd, vd, target, a, delta, gamma, P[2],
+    xd = buf[0, j]
+    vd = buf[1, j]
+    tg = target_at(target0, k, command_steps)
+    xn, vn, H, r, status = _post(task, x, v, xn, vn, xd, vd, tg, a, delta, gamma, q,
                                  x_scale, x_b, effort_w, x_bound, v_bound, penalty)
-    buf_x[j] = xn
-    buf_v[j] = vn
-    return xn, vn, c * cd - s * sd, s * cd + c * sd, xd, vd, H, r, status
+    buf[0, j] = xn
+    buf[1, j] = vn
+    c2 = c * cd - s * sd
+    s2 = s * cd + c * sd
+    state[0] = xn
+    state[1] = vn
+    state[2] = c2
+    state[3] = s2
+    state[4] = k + 1
+    tg = target_at(target0, k + 1, command_steps)
+    obs = np.empty(6 if task == 0 else 5, dtype=np.float32)
+    obs[0] = _clip(xn, x_bound)
+    obs[1] = _clip(vn, v_bound)
+    obs[2] = _clip(c2, 1.0)
+    obs[3] = _clip(s2, 1.0)
+    if task == 0:
+        obs[4] = _clip(xd, x_bound)
+        obs[5] = _clip(vd, v_bound)
+    else:
+        obs[4] = tg
+    return obs, xn, vn, r, H, status, tg
 
 
 @njit(cache=True)
@@ -144,11 +191,6 @@ def energy_batch(x, v, delta, gamma, q):
     for i in range(x.shape[0]):
         out[i] = _energy(x[i], v[i], delta, gamma, q)
     return out
-
-
-@njit(cache=True, inline="always")
-def _clip(y, hi):
-    return min(max(y, -hi), hi)
 
 
 @njit(cache=True)

@@ -1,0 +1,30 @@
+# Two commands: `make demo` (set up, then the main job) and `make test` (set up, then the tests).
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test bench figures clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	# torch first, pinned: the CPU wheel; an open range would pull a multi-GB CUDA build
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e ".[agents,dev,dist]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m agents.demo --out demo_out
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_env.py
+
+figures: $(STAMP)
+	$(PY) -m analysis.figures --out figures
+
+clean:
+	rm -rf $(VENV) demo_out .pytest_cache

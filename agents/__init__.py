@@ -1,0 +1,1 @@
+"""Agents for DoubleWell-v0: SB3 training, classical controllers, evaluation, CLI."""
