@@ -91,11 +91,6 @@ class EnvSettings:
     def x_b(self) -> float:
         return self.params.well_bottom if self.params.is_double_well else 1.0
 
-    def rotation(self) -> tuple[float, float]:
-        """``(cos, sin)`` of the forcing phase advance over one control interval."""
-        ang = self.params.omega * self.dt
-        return math.cos(ang), math.sin(ang)
-
     def observation_space(self) -> spaces.Box:
         xb, vb = self.x_bound, self.v_bound
         if self.task == "suppress":

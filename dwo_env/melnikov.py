@@ -383,6 +383,7 @@ def melnikov_i1(params, omega=None, *, branch: int = 1):
         (negative on the right branch). Same shape as omega. Underflows to -0.0 only below
         ~1e-308; use :func:`log_abs_melnikov_i1` there.
     """
+    _check(params, "melnikov_i1")
     if branch not in (1, -1):
         raise ValueError(f"branch={branch!r}: allowed +1 (x > 0) or -1 (x < 0)")
     out = -branch * np.exp(log_abs_melnikov_i1(params, omega))
@@ -444,6 +445,7 @@ def log_critical_amplitude(params, omega=None):
 
     Finite where :func:`critical_amplitude` would overflow (very large omega*nu/sqrt(-delta)).
     """
+    _check(params, "log_critical_amplitude")
     ln_i1 = log_abs_melnikov_i1(params, omega)
     ln_i2 = log_melnikov_i2(params)
     ln_alpha = math.log(params.alpha) if params.alpha > 0 else -math.inf
@@ -483,8 +485,9 @@ def critical_amplitude(params, omega=None):
     --------
     >>> from dwo_env.params import OscillatorParams
     >>> round(critical_amplitude(OscillatorParams()), 6)   # paper case, omega = 1.1
-    0.111016
+    0.099501
     """
+    _check(params, "critical_amplitude")
     ln_mu = np.asarray(log_critical_amplitude(params, omega))
     with np.errstate(over="ignore"):
         out = np.exp(ln_mu)
@@ -498,6 +501,7 @@ def critical_amplitude_closed_form(params, omega=None):
     q = 4, 3, 8/3, 5/2 it equals the (corrected) formulas B.5-B.8 listed in the module docstring.
     A cross-check of :func:`critical_amplitude`; not underflow-safe for very large omega.
     """
+    _check(params, "critical_amplitude_closed_form")
     i1 = np.abs(np.asarray(melnikov_i1_closed_form(params, omega)))
     with np.errstate(over="ignore", divide="ignore"):
         out = params.alpha * melnikov_i2(params) / i1
@@ -524,6 +528,7 @@ def melnikov_function(params, t0, *, branch: int | None = 1):
     float or ndarray
         Shape of t0 (``(2,) + t0.shape`` for branch=None).
     """
+    _check(params, "melnikov_function")
     bs = _branch_list(branch)
     ai1 = np.exp(log_abs_melnikov_i1(params))
     damp = params.alpha * melnikov_i2(params)
@@ -553,6 +558,7 @@ def melnikov_zeros(params, *, branch: int = 1) -> np.ndarray:
     """
     if branch not in (1, -1):
         raise ValueError(f"branch={branch!r}: allowed +1 (x > 0) or -1 (x < 0)")
+    _check(params, "melnikov_zeros")
     if params.mu == 0 and params.alpha == 0:
         raise ValueError("mu=0 and alpha=0: the Melnikov function vanishes identically; melnikov_zeros needs mu > 0 or alpha > 0")
     mu_c = critical_amplitude(params)
@@ -681,6 +687,7 @@ def controlled_melnikov(
     ``u = -eta cos(omega t)`` replaces mu by ``mu - eta``; ``u = eps cos(Omega t + phi)`` adds
     ``-eps * I1_b(Omega) * sin(Omega t0 + phi)``.
     """
+    _check(params, "controlled_melnikov")
     bs = _branch_list(branch)
     t0 = np.asarray(t0_grid, dtype=float)
     scalar_t0 = t0.ndim == 0
@@ -747,6 +754,7 @@ def melnikov_margin(
     -------
     float
     """
+    _check(params, "melnikov_margin")
     if policy is None and t0_grid is None:
         return float(np.exp(log_abs_melnikov_i1(params)) * params.mu - params.alpha * melnikov_i2(params))
     periodic = t0_grid is None

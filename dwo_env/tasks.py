@@ -52,6 +52,7 @@ __all__ = [
     "post_step_batch",
     "reset_batch",
     "write_obs",
+    "pre_step_batch",
     "draw_initial",
     "target_at",
 ]
@@ -116,7 +117,7 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, a, delta, gamma, q,
 
 # Layout of the packed arrays of the single-env kernel (one call per env step: few arguments
 # keep numba's dispatch cheap).
-#: cfg = [task, u_max, h, substeps, cd, sd, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
+#: cfg = [task, u_max, h, substeps, 0, 0, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
 #:        command_steps, pm, qm, alpha, p, q, delta, gamma, mu, omega]
 CFG_LEN = 22
 #: state = [x, v, c, s, k, target0]
@@ -126,8 +127,7 @@ STATE_LEN = 6
 def pack_cfg(settings, P, pm, qm) -> np.ndarray:
     """The ``cfg`` array of :func:`step_packed` for validated env settings."""
     st = settings
-    cd, sd = st.rotation()
-    head = [TASKS[st.task], st.u_max, st.h, st.substeps, cd, sd, st.x_scale, st.x_b, st.effort,
+    head = [TASKS[st.task], st.u_max, st.h, st.substeps, 0.0, 0.0, st.x_scale, st.x_b, st.effort,
             st.x_bound, st.v_bound, st.termination_penalty, st.command_steps, pm, qm]
     return np.array(head + list(P), dtype=np.float64)
 
@@ -136,14 +136,14 @@ def pack_cfg(settings, P, pm, qm) -> np.ndarray:
 def step_packed(a, state, cfg, buf):
     """One control step of one env (``n`` RK4 substeps with u = u_max*a held, then the task).
 
-    ``state`` (see STATE_LEN) is advanced in place; the forcing phase by the exact rotation of
-    one control interval. ``buf`` (shape (2, control steps per period)) holds the last period of
+    ``state`` (see STATE_LEN) is advanced in place (the forcing phase by the RK4 kernel's
+    rotations, as in the batched kernel). ``buf`` (shape (2, control steps per period)) holds the last period of
     states (x in row 0, v in row 1), updated in place.
 
     Returns ``(obs, x, v, reward, H, status, target)`` with ``obs`` float32 (clipped to the space).
     """
     task = int(cfg[0])
-    u_max, h, n, cd, sd = cfg[1], cfg[2], int(cfg[3]), cfg[4], cfg[5]
+    u_max, h, n = cfg[1], cfg[2], int(cfg[3])
     x_scale, x_b, effort_w, x_bound, v_bound, penalty = cfg[6], cfg[7], cfg[8], cfg[9], cfg[10], cfg[11]
     command_steps, pm, qm = int(cfg[12]), int(cfg[13]), int(cfg[14])
     alpha, p, q, delta, gamma, mu, w = cfg[15], cfg[16], cfg[17], cfg[18], cfg[19], cfg[20], cfg[21]
@@ -163,8 +163,8 @@ def step_packed(a, state, cfg, buf):
                                  x_scale, x_b, effort_w, x_bound, v_bound, penalty)
     buf[0, j] = xn
     buf[1, j] = vn
-    c2 = c * cd - s * sd
-    s2 = s * cd + c * sd
+    c2 = cn
+    s2 = sn
     state[0] = xn
     state[1] = vn
     state[2] = c2
@@ -209,15 +209,35 @@ def write_obs(task, x, v, c, s, xd, vd, target, x_bound, v_bound, out):
 
 
 @njit(cache=True)
-def post_step_batch(task, x_old, v_old, x, v, c, s, cd, sd, k, a, P, buf_x, buf_v, target0,
-                    command_steps, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
-                    H_out, r_out, status_out, target_out, obs_out):
-    """Task part of a vector-env step, after the batched RK4 kernel moved ``x, v`` in place.
+def pre_step_batch(actions, u_max, x, v, x_old, v_old, a, u, sat):
+    """Clip the ``(N, 1)`` actions into ``a``, ``u = u_max*a``, ``sat``; copy the state.
 
-    ``c, s`` (phase at the start of the interval) are advanced by the rotation ``(cd, sd)``;
+    Returns the number of non-finite actions (the caller raises if it is not 0).
+    """
+    bad = 0
+    for i in range(x.shape[0]):
+        ai = actions[i, 0]
+        if not math.isfinite(ai):
+            bad += 1
+        s = ai > 1.0 or ai < -1.0
+        ai = min(max(ai, -1.0), 1.0)
+        a[i] = ai
+        u[i] = u_max * ai
+        sat[i] = s
+        x_old[i] = x[i]
+        v_old[i] = v[i]
+    return bad
+
+
+@njit(cache=True)
+def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, buf_x, buf_v, target0, t0, dt,
+                    command_steps, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
+                    H_out, r_out, status_out, target_out, obs_out, t_out, well_out):
+    """Task part of a vector-env step, after the batched RK4 kernel moved ``x, v, c, s`` in place.
+
     ``k`` (control steps since reset) is incremented; ``buf_x, buf_v`` have shape
-    ``(control_steps_per_period, N)``. Fills energy, reward, status, the new target and the
-    observations.
+    ``(control_steps_per_period, N)``. Fills energy, reward, status, the new target, the
+    observations, the time and the well (sgn x).
     """
     delta, gamma, q = P[3], P[4], P[2]
     m = buf_x.shape[0]
@@ -233,16 +253,14 @@ def post_step_batch(task, x_old, v_old, x, v, c, s, cd, sd, k, a, P, buf_x, buf_
         v[i] = vn
         buf_x[j, i] = xn
         buf_v[j, i] = vn
-        ci = c[i]
-        si = s[i]
-        c[i] = ci * cd - si * sd
-        s[i] = si * cd + ci * sd
         k[i] = ki + 1
         tg = target_at(target0[i], ki + 1, command_steps)
         H_out[i] = H
         r_out[i] = r
         status_out[i] = st
         target_out[i] = tg
+        t_out[i] = t0[i] + (ki + 1) * dt
+        well_out[i] = (xn > 0.0) - (xn < 0.0)
         obs_out[i, 0] = _clip(xn, x_bound)
         obs_out[i, 1] = _clip(vn, v_bound)
         obs_out[i, 2] = _clip(c[i], 1.0)

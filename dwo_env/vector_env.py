@@ -79,7 +79,6 @@ class DoubleWellVectorEnv(VectorEnv):
         self._P = st.params.as_array()
         self._pm, self._qm = dynamics.modes(self._P)
         self._kernel = dynamics.batch_kernel(self._pm, self._qm)
-        self._cd, self._sd = st.rotation()
         # state (structure of arrays)
         self._x = np.zeros(N)
         self._v = np.zeros(N)
@@ -142,10 +141,14 @@ class DoubleWellVectorEnv(VectorEnv):
                         self._buf_v[j, cols], tg, st.x_bound, st.v_bound, obs)
         return obs
 
-    def _infos(self, u, sat, H, target, status=None) -> dict[str, Any]:
+    def _infos(self, u, sat, H, target, status=None, t=None, well=None) -> dict[str, Any]:
         x = self._x
-        infos = {"t": self._t0 + self._k * self.dt, "x": x.copy(), "v": self._v.copy(), "u": u,
-                 "saturated": sat, "energy": H, "well": np.sign(x).astype(np.int64), "in_well": H < 0.0}
+        if t is None:
+            t = self._t0 + self._k * self.dt
+        if well is None:
+            well = np.sign(x).astype(np.int64)
+        infos = {"t": t, "x": x.copy(), "v": self._v.copy(), "u": u,
+                 "saturated": sat, "energy": H, "well": well, "in_well": H < 0.0}
         if self.task == "jump":
             infos["target_well"] = target.astype(np.int64)
         for key in list(infos):
@@ -184,36 +187,28 @@ class DoubleWellVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("DoubleWellVectorEnv.step() called before reset(); call reset() first")
         N = self.num_envs
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (N, 1):
-            if a.shape == (N,):
-                a = a.reshape(N, 1)
-            else:
-                raise ValueError(f"actions must have shape ({N}, 1), got shape {a.shape}")
-        a = a[:, 0]
-        if not np.isfinite(a).all():
-            raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
-        sat = np.abs(a) > 1.0
-        a = np.clip(a, -1.0, 1.0)
+        acts = np.asarray(actions, dtype=np.float64)
+        if acts.shape != (N, 1):
+            if acts.shape != (N,):
+                raise ValueError(f"actions must have shape ({N}, 1), got shape {acts.shape}")
+            acts = acts.reshape(N, 1)
         st = self.settings
-        u = self.u_max * a
-        x_old = self._x.copy()
-        v_old = self._v.copy()
-        cw = self._c.copy()
-        sw = self._s.copy()
-        self._kernel(self._x, self._v, cw, sw, u, st.h, st.substeps, self._P, self._pm, self._qm)
-        H = np.empty(N)
-        r = np.empty(N)
+        a, u, x_old, v_old = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
+        sat = np.empty(N, dtype=bool)
+        if tasks.pre_step_batch(acts, self.u_max, self._x, self._v, x_old, v_old, a, u, sat):
+            raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
+        self._kernel(self._x, self._v, self._c, self._s, u, st.h, st.substeps, self._P, self._pm, self._qm)
+        H, r, target, t = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
         status = np.empty(N, dtype=np.int64)
-        target = np.empty(N)
+        well = np.empty(N, dtype=np.int64)
         obs = np.empty((N, tasks.OBS_DIM[self.task]), dtype=np.float32)
         tasks.post_step_batch(st.task_code, x_old, v_old, self._x, self._v, self._c, self._s,
-                              self._cd, self._sd, self._k, a, self._P, self._buf_x, self._buf_v,
-                              self._target0, st.command_steps, st.x_scale, st.x_b, st.effort,
-                              st.x_bound, st.v_bound, st.termination_penalty, H, r, status, target, obs)
+                              self._k, a, self._P, self._buf_x, self._buf_v, self._target0, self._t0,
+                              self.dt, st.command_steps, st.x_scale, st.x_b, st.effort, st.x_bound,
+                              st.v_bound, st.termination_penalty, H, r, status, target, obs, t, well)
         terminated = status != 0
         truncated = self._k >= self.max_steps
-        infos = self._infos(u, sat, H, target, status)
+        infos = self._infos(u, sat, H, target, status, t, well)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             if self._prev_done.any():
                 idx = np.flatnonzero(self._prev_done)
