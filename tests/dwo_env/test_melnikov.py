@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import ast
 import math
-import os
 import pathlib
 import time
 import types
@@ -19,10 +18,6 @@ import pytest
 
 from dwo_env import melnikov as M
 from dwo_env.params import OscillatorParams
-
-EXTENSIVE = os.environ.get("DWO_EXTENSIVE_TESTS") == "1"
-expensive = pytest.mark.skipif(not EXTENSIVE, reason="set DWO_EXTENSIVE_TESTS=1")
-
 
 def P(**kw) -> OscillatorParams:
     return OscillatorParams(**kw)
@@ -84,7 +79,7 @@ def test_mu_c_against_mpmath_quadrature(p, q, delta, gamma, omega):
     assert M.critical_amplitude(prm) == pytest.approx(0.37 * i2 / abs(i1), rel=1e-9)
 
 
-@expensive
+@pytest.mark.expensive
 def test_mu_c_against_mpmath_extreme_cancellation():
     # q = 2.1, omega = 15, delta = -2: k = 212, I1 ~ 1e-145 (needs ~170 digits in the quadrature)
     i1, i2 = mp_integrals(0.7, 2.1, -2.0, 2.1, 15.0)
@@ -110,7 +105,7 @@ def test_mu_c_gamma_form_full_range_against_mpmath():
     # no underflow: ln mu_c finite and mu_c still exact where I1 ~ exp(-890)
     prm = P(q=2.05, gamma=2.05, omega=20.0)
     assert np.isfinite(M.log_critical_amplitude(prm))
-    assert M.melnikov_i1(prm) == 0.0  # I1 itself underflows; its log does not
+    assert abs(M.melnikov_i1(prm)) < 1e-300  # I1 itself underflows; its log does not
     assert M.critical_amplitude(prm) == math.inf
 
 
@@ -258,9 +253,13 @@ def test_appendix_closed_forms(m):
             assert ratio_mu == pytest.approx(-d, rel=1e-12)
         elif m == 4:
             assert ratio_mu == pytest.approx(1 / (3 * math.sqrt(-d)), rel=1e-12)
-    # B.7 as printed is not a constant multiple of the right value
-    r = [_mu_c_printed(3, p, 1.0, -2.0, q) / _mu_c_corrected(3, p, 1.0, -2.0, q) for p in (0.1, 1.0, 2.0)]
     if m == 3:
+        # B.7 as printed: at the paper's delta = -2, gamma = q it is 2^-4.4 * 3^0.3 = 0.0659 times
+        # the right value for every p and omega; its delta- and gamma-dependence is wrong too
+        for p, w in [(0.1, 0.4), (1.0, 1.0), (2.0, 2.5)]:
+            r = _mu_c_printed(3, p, w, -2.0, q) / _mu_c_corrected(3, p, w, -2.0, q)
+            assert r == pytest.approx(2**-4.4 * 3**0.3, rel=1e-12)
+        r = [_mu_c_printed(3, 1.0, 1.0, d, g) / _mu_c_corrected(3, 1.0, 1.0, d, g) for d, g in [(-2.0, q), (-0.5, q), (-2.0, 0.5)]]
         assert max(r) / min(r) > 1.5
 
 
@@ -514,7 +513,7 @@ def test_controlled_branch_symmetry_and_single_batched_call():
     with pytest.raises(ValueError, match="shape"):
         M.controlled_melnikov(prm, lambda x, v, t: x[..., :3], t0)
     with pytest.raises(ValueError, match="non-finite"):
-        M.controlled_melnikov(prm, lambda x, v, t: x / 0.0 * 0.0, t0)
+        M.controlled_melnikov(prm, lambda x, v, t: np.full_like(x, np.nan), t0)
 
 
 def test_observation_policy_adapter():

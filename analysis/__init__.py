@@ -1,0 +1,1 @@
+"""Diagnostics and paper figures for the double-well oscillator (uses dwo_env, no env objects in hot loops)."""

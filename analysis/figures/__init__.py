@@ -1,0 +1,1 @@
+"""Scripts regenerating the paper's figures (``python -m analysis.figures.figN --out DIR``)."""
