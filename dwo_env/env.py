@@ -53,6 +53,8 @@ class EnvSettings:
     command_periods: float = 10.0
     termination_penalty: float = 10.0
     shaping: bool = False
+    shaping_weight: float = 1.0
+    shaping_gamma: float = 0.99
 
     # derived -----------------------------------------------------------------------
     @property
@@ -122,7 +124,7 @@ def make_settings(**kwargs) -> EnvSettings:
         if name in s and s[name] > 1e30:
             raise ValueError(f"{name}={s[name]!r} is out of range: allowed 0 < {name} <= 1e30 "
                              "(observations are float32)")
-    for name in ("init_x", "init_v", "termination_penalty"):
+    for name in ("init_x", "init_v", "termination_penalty", "shaping_weight"):
         if name in s:
             s[name] = _positive(name, s[name], allow_zero=True)
     for name in ("control_steps_per_period", "substeps"):
@@ -130,6 +132,11 @@ def make_settings(**kwargs) -> EnvSettings:
             s[name] = _positive(name, s[name], integer=True)
     if s.get("effort_weight") is not None:
         s["effort_weight"] = _positive("effort_weight", s["effort_weight"], allow_zero=True)
+    if "shaping_gamma" in s:
+        g = s["shaping_gamma"]
+        if not (isinstance(g, (int, float, np.floating)) and 0.0 < float(g) <= 1.0):
+            raise ValueError(f"shaping_gamma={g!r} is out of range: allowed 0 < shaping_gamma <= 1")
+        s["shaping_gamma"] = float(g)
     if "shaping" in s and not isinstance(s["shaping"], (bool, np.bool_)):
         raise ValueError(f"shaping={s['shaping']!r} must be True or False")
     settings = EnvSettings(params=params, **s)
@@ -137,6 +144,16 @@ def make_settings(**kwargs) -> EnvSettings:
         raise ValueError(f"max_periods={settings.max_periods!r} gives no control step; allowed "
                          f"max_periods >= 1/control_steps_per_period")
     return settings
+
+
+def melnikov_info(params: OscillatorParams) -> dict:
+    """``{"mu_c": .., "mu_ratio": mu/mu_c}`` for a double well (empty otherwise): info keys."""
+    if not params.is_double_well:
+        return {}
+    from .melnikov import melnikov_scales
+
+    sc = melnikov_scales(params)
+    return {"mu_c": float(sc.mu_c), "mu_ratio": float(sc.mu_ratio)}
 
 
 def check_action(action, u_max: float) -> tuple[float, float, bool]:
@@ -207,17 +224,36 @@ class DoubleWellEnv(gym.Env):
     registration's ``max_episode_steps`` is the default 2000 steps: pass ``max_episode_steps`` to
     ``gym.make`` too when you change the episode length).
 
+    With ``shaping=True`` a potential-based term ``shaping_gamma*Phi(s') - Phi(s)`` is added
+    (Ng et al. 1999: optimal policies unchanged for shaping_gamma equal to the agent's discount).
+    Phi uses the Melnikov scales (separatrix energy H = 0, well depth ``V_b = V(x_b)``):
+    suppress ``Phi = -shaping_weight*(1 - |H|/|V_b|)`` within ``|H| < |V_b|`` (0 outside): the
+    homoclinic tangle lives near the separatrix, so being near H = 0 costs; jump ``Phi =
+    shaping_weight*d`` in the wrong well and ``shaping_weight*(2 - d)`` in the target well, with
+    ``d = clip((H - V_b)/|V_b|, 0, 1)`` (0 at a well bottom, 1 at the barrier top): pumping,
+    crossing and braking all climb Phi.
+
+    ## Safety cost
+    ``info["cost"]`` (safety-gymnasium convention: 1 for an unsafe step, else 0; 1 on
+    termination). suppress: the state left the potential well, ``H(x, v) >= 0`` (at or above the
+    separatrix energy) or ``|x| > x_max`` (the homoclinic excursion
+    ``(-delta*q/(2*gamma))^(1/(q-2))``). jump: crossing the barrier is the task, so only
+    ``|x| > x_max`` (an excursion beyond the homoclinic loop) is unsafe. Always 0 for a
+    single-well system.
+
     ## Info
     ``t, x, v`` (float64, exact internal state), ``u`` (applied force), ``saturated``, ``energy``
     H(x, v), ``well`` (sgn x as -1/0/+1), ``in_well`` (H < 0: captured below the barrier top),
-    ``target_well`` (jump), ``termination`` (when terminated).
+    ``cost``, ``mu_c`` and ``mu_ratio`` = mu/mu_c (Melnikov critical amplitude; double well
+    only), ``target_well`` (jump), ``termination`` (when terminated).
 
     ## Arguments
     Every :class:`~dwo_env.params.OscillatorParams` field (alpha, p, q, delta, gamma, mu, omega)
     and ``task`` ("suppress" or "jump"), ``u_max`` (0.1), ``control_steps_per_period`` (20),
     ``substeps`` (10), ``max_periods`` (100), ``x_bound`` (10), ``v_bound`` (10), ``init_x`` (1.5),
     ``init_v`` (1.0), ``effort_weight`` (task default), ``command_periods`` (jump, 10),
-    ``termination_penalty`` (10), ``shaping`` (False), ``render_mode`` (None, "rgb_array", "human").
+    ``termination_penalty`` (10), ``shaping`` (False), ``shaping_weight`` (1), ``shaping_gamma``
+    (0.99), ``render_mode`` (None, "rgb_array", "human").
 
     >>> import gymnasium as gym, dwo_env
     >>> env = gym.make("DoubleWell-v0", task="suppress", mu=0.24)
@@ -257,6 +293,7 @@ class DoubleWellEnv(gym.Env):
         self._k = None  # None until reset
         self._trail: list[tuple[float, float]] = []
         self._fig = None
+        self._melnikov = melnikov_info(st.params)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -269,6 +306,7 @@ class DoubleWellEnv(gym.Env):
                 "energy": H, "well": (x > 0) - (x < 0), "in_well": H < 0.0}
         if self._jump:
             info["target_well"] = int(target)
+        info.update(self._melnikov)
         return info
 
     # ------------------------------------------------------------------ gym API
@@ -319,11 +357,12 @@ class DoubleWellEnv(gym.Env):
             u = self.u_max * a
         else:
             a, u, sat = check_action(action, self.u_max)
-        obs, x, v, r, H, status, target = tasks.step_packed(a, self._state, self._cfg, self._buf)
+        obs, x, v, r, H, cost, status, target = tasks.step_packed(a, self._state, self._cfg, self._buf)
         self._x = x
         self._v = v
         self._k += 1
         info = self._info(x, v, u, sat, H, target)
+        info["cost"] = cost
         terminated = status != 0
         if terminated:
             info["termination"] = tasks.TERMINATION_REASONS[status]

@@ -27,8 +27,9 @@ Tasks
     unperturbed energy (the barrier top is H = 0): the first term pays for being captured in
     the target well, the second is a dense guide toward it.
 
-Shaping (``shaping`` kwarg of the envs, off by default) and the safety cost live here too; the
-Melnikov-based terms are added by the Melnikov issue. Termination (both tasks): ``|x| > x_bound``
+Shaping (``shaping`` kwarg, off by default: a potential-based term built from the Melnikov scales)
+and the safety cost (``info["cost"]``) live here too; their formulas are in
+:class:`dwo_env.env.DoubleWellEnv`'s docstring. Termination (both tasks): ``|x| > x_bound``
 or ``|v| > v_bound`` ("out_of_bounds") or a non-finite state ("non_finite"), with reward
 ``-termination_penalty``; a non-finite state is never reported (the last finite one is).
 """
@@ -87,13 +88,33 @@ def _clip(y, hi):
     return min(max(y, -hi), hi)
 
 
-@njit(cache=True, inline="always")
-def _post(task, x_old, v_old, x, v, xd, vd, target, a, delta, gamma, q,
-          x_scale, x_b, effort_w, x_bound, v_bound, penalty):
-    """Reward, energy and status after a step from (x_old, v_old) to (x, v).
+#: Layout of the task-scale array ``sc`` shared by both kernels (see :func:`pack_scales`).
+SC_FIELDS = ("x_scale", "x_b", "effort_w", "x_bound", "v_bound", "penalty", "V_b", "x_max",
+             "safety", "shape_w", "shape_gamma")
 
-    Returns ``(x, v, H, reward, status)`` with a non-finite state replaced by the old one.
+
+@njit(cache=True, inline="always")
+def _potential_phi(task, x, v, H, target, sc):
+    """Shaping potential Phi(s) (see module docstring); 0 when shaping is off."""
+    w = sc[9]
+    V_b = sc[6]
+    if w == 0.0 or V_b >= 0.0:
+        return 0.0
+    depth = min(max((H - V_b) / (-V_b), 0.0), 1.0)  # 0 at the well bottom, 1 at the barrier top
+    if task == 0:
+        return -w * (1.0 - abs(H) / (-V_b)) if abs(H) < -V_b else 0.0
+    if x * target > 0.0:
+        return w * (2.0 - depth)
+    return w * depth
+
+
+@njit(cache=True, inline="always")
+def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma, q, sc):
+    """Reward, energy, safety cost and status after a step from (x_old, v_old) to (x, v).
+
+    Returns ``(x, v, H, reward, cost, status)`` with a non-finite state replaced by the old one.
     """
+    x_scale, x_b, effort_w, x_bound, v_bound, penalty = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
     status = 0
     if not (math.isfinite(x) and math.isfinite(v)):
         status = 2
@@ -102,8 +123,17 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, a, delta, gamma, q,
     elif abs(x) > x_bound or abs(v) > v_bound:
         status = 1
     H = _energy(x, v, delta, gamma, q)
+    cost = 0.0
+    if sc[8] != 0.0:
+        if task == 0:
+            # suppress: unsafe = out of the potential well (above the separatrix energy H = 0,
+            # or beyond the homoclinic excursion)
+            cost = 1.0 if (H >= 0.0 or abs(x) > sc[7]) else 0.0
+        else:
+            # jump: crossing the barrier is the job; unsafe = beyond the homoclinic excursion
+            cost = 1.0 if abs(x) > sc[7] else 0.0
     if status != 0:
-        return x, v, H, -penalty, status
+        return x, v, H, -penalty, 1.0 if sc[8] != 0.0 else 0.0, status
     if task == 0:
         dx = x - xd
         dv = v - vd
@@ -112,14 +142,18 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, a, delta, gamma, q,
         inside = 1.0 if (x * target > 0.0 and H < 0.0) else 0.0
         e = x / x_b - target
         r = inside - 0.25 * e * e - effort_w * a * a
-    return x, v, H, r, status
+    if sc[9] != 0.0:
+        H_old = _energy(x_old, v_old, delta, gamma, q)
+        r += sc[10] * _potential_phi(task, x, v, H, target_new, sc) - \
+            _potential_phi(task, x_old, v_old, H_old, target, sc)
+    return x, v, H, r, cost, status
 
 
 # Layout of the packed arrays of the single-env kernel (one call per env step: few arguments
 # keep numba's dispatch cheap).
-#: cfg = [task, u_max, h, substeps, 0, 0, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
-#:        command_steps, pm, qm, alpha, p, q, delta, gamma, mu, omega]
-CFG_LEN = 22
+#: cfg = [task, u_max, h, substeps, command_steps, pm, qm, alpha, p, q, delta, gamma, mu, omega,
+#:        *sc] (sc: see SC_FIELDS)
+CFG_LEN = 14 + len(SC_FIELDS)
 #: state = [x, v, c, s, k, target0]
 STATE_LEN = 6
 
@@ -127,9 +161,22 @@ STATE_LEN = 6
 def pack_cfg(settings, P, pm, qm) -> np.ndarray:
     """The ``cfg`` array of :func:`step_packed` for validated env settings."""
     st = settings
-    head = [TASKS[st.task], st.u_max, st.h, st.substeps, 0.0, 0.0, st.x_scale, st.x_b, st.effort,
-            st.x_bound, st.v_bound, st.termination_penalty, st.command_steps, pm, qm]
-    return np.array(head + list(P), dtype=np.float64)
+    head = [TASKS[st.task], st.u_max, st.h, st.substeps, st.command_steps, pm, qm]
+    return np.concatenate([np.array(head, dtype=np.float64), P, pack_scales(st)])
+
+
+def pack_scales(settings) -> np.ndarray:
+    """The task-scale array ``sc`` (fields SC_FIELDS) for validated env settings."""
+    st = settings
+    P = st.params
+    dw = P.is_double_well
+    V_b = float(P.potential(P.well_bottom)) if dw else 0.0
+    x_max = P.x_max if dw else np.inf
+    vals = {"x_scale": st.x_scale, "x_b": st.x_b, "effort_w": st.effort, "x_bound": st.x_bound,
+            "v_bound": st.v_bound, "penalty": st.termination_penalty, "V_b": V_b, "x_max": x_max,
+            "safety": 1.0 if dw else 0.0, "shape_w": st.shaping_weight if st.shaping else 0.0,
+            "shape_gamma": st.shaping_gamma}
+    return np.array([vals[k] for k in SC_FIELDS], dtype=np.float64)
 
 
 @njit(cache=True)
@@ -140,13 +187,15 @@ def step_packed(a, state, cfg, buf):
     rotations, as in the batched kernel). ``buf`` (shape (2, control steps per period)) holds the last period of
     states (x in row 0, v in row 1), updated in place.
 
-    Returns ``(obs, x, v, reward, H, status, target)`` with ``obs`` float32 (clipped to the space).
+    Returns ``(obs, x, v, reward, H, cost, status, target)`` with ``obs`` float32 (clipped to
+    the space).
     """
     task = int(cfg[0])
     u_max, h, n = cfg[1], cfg[2], int(cfg[3])
-    x_scale, x_b, effort_w, x_bound, v_bound, penalty = cfg[6], cfg[7], cfg[8], cfg[9], cfg[10], cfg[11]
-    command_steps, pm, qm = int(cfg[12]), int(cfg[13]), int(cfg[14])
-    alpha, p, q, delta, gamma, mu, w = cfg[15], cfg[16], cfg[17], cfg[18], cfg[19], cfg[20], cfg[21]
+    command_steps, pm, qm = int(cfg[4]), int(cfg[5]), int(cfg[6])
+    alpha, p, q, delta, gamma, mu, w = cfg[7], cfg[8], cfg[9], cfg[10], cfg[11], cfg[12], cfg[13]
+    sc = cfg[14:]
+    x_bound, v_bound = sc[3], sc[4]
     x, v, c, s, k, target0 = state[0], state[1], state[2], state[3], int(state[4]), state[5]
     ch = math.cos(0.5 * w * h)
     sh = math.sin(0.5 * w * h)
@@ -159,8 +208,8 @@ def step_packed(a, state, cfg, buf):
     xd = buf[0, j]
     vd = buf[1, j]
     tg = target_at(target0, k, command_steps)
-    xn, vn, H, r, status = _post(task, x, v, xn, vn, xd, vd, tg, a, delta, gamma, q,
-                                 x_scale, x_b, effort_w, x_bound, v_bound, penalty)
+    tg_new = target_at(target0, k + 1, command_steps)
+    xn, vn, H, r, cost, status = _post(task, x, v, xn, vn, xd, vd, tg, tg_new, a, delta, gamma, q, sc)
     buf[0, j] = xn
     buf[1, j] = vn
     c2 = cn
@@ -170,7 +219,7 @@ def step_packed(a, state, cfg, buf):
     state[2] = c2
     state[3] = s2
     state[4] = k + 1
-    tg = target_at(target0, k + 1, command_steps)
+    tg = tg_new
     obs = np.empty(6 if task == 0 else 5, dtype=np.float32)
     obs[0] = _clip(xn, x_bound)
     obs[1] = _clip(vn, v_bound)
@@ -181,7 +230,7 @@ def step_packed(a, state, cfg, buf):
         obs[5] = _clip(vd, v_bound)
     else:
         obs[4] = tg
-    return obs, xn, vn, r, H, status, tg
+    return obs, xn, vn, r, H, cost, status, tg
 
 
 @njit(cache=True)
@@ -231,8 +280,8 @@ def pre_step_batch(actions, u_max, x, v, x_old, v_old, a, u, sat):
 
 @njit(cache=True)
 def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, buf_x, buf_v, target0, t0, dt,
-                    command_steps, x_scale, x_b, effort_w, x_bound, v_bound, penalty,
-                    H_out, r_out, status_out, target_out, obs_out, t_out, well_out):
+                    command_steps, sc, H_out, r_out, cost_out, status_out, target_out, obs_out,
+                    t_out, well_out):
     """Task part of a vector-env step, after the batched RK4 kernel moved ``x, v, c, s`` in place.
 
     ``k`` (control steps since reset) is incremented; ``buf_x, buf_v`` have shape
@@ -240,6 +289,7 @@ def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, buf_x, buf_v, targe
     observations, the time and the well (sgn x).
     """
     delta, gamma, q = P[3], P[4], P[2]
+    x_bound, v_bound = sc[3], sc[4]
     m = buf_x.shape[0]
     for i in range(x.shape[0]):
         ki = k[i]
@@ -247,16 +297,18 @@ def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, buf_x, buf_v, targe
         xd = buf_x[j, i]
         vd = buf_v[j, i]
         tg = target_at(target0[i], ki, command_steps)
-        xn, vn, H, r, st = _post(task, x_old[i], v_old[i], x[i], v[i], xd, vd, tg, a[i],
-                                 delta, gamma, q, x_scale, x_b, effort_w, x_bound, v_bound, penalty)
+        tg_new = target_at(target0[i], ki + 1, command_steps)
+        xn, vn, H, r, cost, st = _post(task, x_old[i], v_old[i], x[i], v[i], xd, vd, tg, tg_new,
+                                       a[i], delta, gamma, q, sc)
         x[i] = xn
         v[i] = vn
         buf_x[j, i] = xn
         buf_v[j, i] = vn
         k[i] = ki + 1
-        tg = target_at(target0[i], ki + 1, command_steps)
+        tg = tg_new
         H_out[i] = H
         r_out[i] = r
+        cost_out[i] = cost
         status_out[i] = st
         target_out[i] = tg
         t_out[i] = t0[i] + (ki + 1) * dt

@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import dynamics, tasks
-from .env import _RESET_OPTIONS, _finite_option, make_settings
+from .env import _RESET_OPTIONS, _finite_option, make_settings, melnikov_info
 
 __all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env"]
 
@@ -79,6 +79,12 @@ class DoubleWellVectorEnv(VectorEnv):
         self._P = st.params.as_array()
         self._pm, self._qm = dynamics.modes(self._P)
         self._kernel = dynamics.batch_kernel(self._pm, self._qm)
+        self._sc = tasks.pack_scales(st)
+        self._melnikov = {}
+        for key, val in melnikov_info(st.params).items():
+            arr = np.full(N, val)
+            arr.flags.writeable = False
+            self._melnikov[key] = arr
         # state (structure of arrays)
         self._x = np.zeros(N)
         self._v = np.zeros(N)
@@ -151,6 +157,7 @@ class DoubleWellVectorEnv(VectorEnv):
                  "saturated": sat, "energy": H, "well": well, "in_well": H < 0.0}
         if self.task == "jump":
             infos["target_well"] = target.astype(np.int64)
+        infos.update(self._melnikov)
         for key in list(infos):
             infos["_" + key] = self._all
         if status is not None and status.any():
@@ -180,8 +187,8 @@ class DoubleWellVectorEnv(VectorEnv):
         self._prev_done[:] = False
         self._started = True
         N = self.num_envs
-        return self._obs_all(), self._infos(np.zeros(N), np.zeros(N, bool), self._energy(),
-                                            self._targets_now())
+        infos = self._infos(np.zeros(N), np.zeros(N, bool), self._energy(), self._targets_now())
+        return self._obs_all(), infos
 
     def step(self, actions):
         if not self._started:
@@ -198,17 +205,19 @@ class DoubleWellVectorEnv(VectorEnv):
         if tasks.pre_step_batch(acts, self.u_max, self._x, self._v, x_old, v_old, a, u, sat):
             raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
         self._kernel(self._x, self._v, self._c, self._s, u, st.h, st.substeps, self._P, self._pm, self._qm)
-        H, r, target, t = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
+        H, r, target, t, cost = np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N)
         status = np.empty(N, dtype=np.int64)
         well = np.empty(N, dtype=np.int64)
         obs = np.empty((N, tasks.OBS_DIM[self.task]), dtype=np.float32)
         tasks.post_step_batch(st.task_code, x_old, v_old, self._x, self._v, self._c, self._s,
                               self._k, a, self._P, self._buf_x, self._buf_v, self._target0, self._t0,
-                              self.dt, st.command_steps, st.x_scale, st.x_b, st.effort, st.x_bound,
-                              st.v_bound, st.termination_penalty, H, r, status, target, obs, t, well)
+                              self.dt, st.command_steps, self._sc, H, r, cost, status, target, obs, t,
+                              well)
         terminated = status != 0
         truncated = self._k >= self.max_steps
         infos = self._infos(u, sat, H, target, status, t, well)
+        infos["cost"] = cost
+        infos["_cost"] = self._all
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             if self._prev_done.any():
                 idx = np.flatnonzero(self._prev_done)

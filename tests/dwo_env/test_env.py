@@ -219,3 +219,64 @@ def test_render_human_headless(monkeypatch):
     assert env.render() is None
     env.close()
     assert DoubleWellEnv.metadata["render_fps"] > 0
+
+
+def test_info_carries_melnikov_scales():
+    from dwo_env.melnikov import critical_amplitude
+
+    env = gym.make("DoubleWell-v0", mu=0.24)
+    _, info = env.reset(seed=0)
+    mu_c = critical_amplitude(env.unwrapped.params)
+    assert info["mu_c"] == pytest.approx(mu_c) and info["mu_ratio"] == pytest.approx(0.24 / mu_c)
+    _, _, _, _, info = env.step(np.zeros(1, np.float32))
+    assert info["mu_c"] == pytest.approx(mu_c)
+    single = gym.make("DoubleWell-v0", delta=1.0, gamma=0.0, q=2.0, p=1.0)
+    _, info = single.reset(seed=0)
+    assert "mu_c" not in info
+
+
+def test_safety_cost_suppress_and_jump():
+    env = gym.make("DoubleWell-v0", task="suppress", mu=0.0, alpha=0.0)
+    env.reset(options={"x0": 0.64, "v0": 0.0})  # at the well bottom: safe
+    _, _, _, _, info = env.step(np.zeros(1, np.float32))
+    assert info["cost"] == 0.0
+    env.reset(options={"x0": 0.0, "v0": 1.0})  # above the separatrix energy: unsafe
+    _, _, _, _, info = env.step(np.zeros(1, np.float32))
+    assert info["energy"] > 0 and info["cost"] == 1.0
+    jenv = gym.make("DoubleWell-v0", task="jump", mu=0.0, alpha=0.0)
+    jenv.reset(options={"x0": 0.0, "v0": 0.3})  # crossing the barrier is fine for jump
+    _, _, _, _, info = jenv.step(np.zeros(1, np.float32))
+    assert info["energy"] > 0 and abs(info["x"]) < 1.0 and info["cost"] == 0.0
+    jenv.reset(options={"x0": 1.1, "v0": 0.0})  # beyond the homoclinic excursion
+    _, _, _, _, info = jenv.step(np.zeros(1, np.float32))
+    assert abs(info["x"]) > 1.0 and info["cost"] == 1.0
+
+
+@pytest.mark.parametrize("task", ["suppress", "jump"])
+def test_shaping_is_potential_based(task):
+    # with shaping_gamma = 1 the shaping terms telescope: sum = Phi(s_T) - Phi(s_0)
+    kw = dict(task=task, mu=0.24, command_periods=2.0)
+    plain = DoubleWellEnv(**kw)
+    shaped = DoubleWellEnv(shaping=True, shaping_weight=2.0, shaping_gamma=1.0, **kw)
+    acts = np.random.default_rng(0).uniform(-1, 1, (300, 1)).astype(np.float32)
+    plain.reset(seed=3)
+    shaped.reset(seed=3)
+    diff = 0.0
+    for a in acts:
+        _, r0, *_ , i0 = plain.step(a)
+        _, r1, *_ , i1 = shaped.step(a)
+        assert i0["x"] == i1["x"]
+        diff += r1 - r0
+    from dwo_env.tasks import _potential_phi, pack_scales
+
+    sc = pack_scales(shaped.settings)
+    P = shaped.params
+    shaped.reset(seed=3)
+    x0, v0 = shaped._state[0], shaped._state[1]
+    tg0 = shaped._state[5]
+    code = 0 if task == "suppress" else 1
+    phi0 = _potential_phi(code, x0, v0, float(P.energy(x0, v0)), tg0, sc)
+    tgT = i1.get("target_well", 1.0)
+    phiT = _potential_phi(code, i1["x"], i1["v"], i1["energy"], tgT, sc)
+    assert diff == pytest.approx(phiT - phi0, abs=1e-9)
+    assert abs(diff) > 0 or phi0 == phiT
