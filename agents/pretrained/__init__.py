@@ -1,0 +1,46 @@
+"""Pretrained agents shipped with the kit.
+
+    from agents import pretrained
+    model = pretrained.load("suppress")          # anything with SB3's predict
+    kwargs = pretrained.env_kwargs("suppress")   # the exact gym.make kwargs it was trained with
+    env = gym.make("DoubleWell-v0", **kwargs)
+
+Each ``{task}.zip`` (SB3) has a ``{task}.json`` (algo, env_kwargs, training settings,
+evaluation) and a model card ``{task}.md``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+__all__ = ["load", "env_kwargs", "card", "available"]
+
+_DIR = Path(__file__).parent
+
+
+def available() -> list[str]:
+    """Tasks with a shipped agent."""
+    return sorted(p.stem for p in _DIR.glob("*.zip"))
+
+
+def card(task: str) -> dict:
+    """The metadata of the ``task`` agent (algo, env_kwargs, hyperparameters, evaluation)."""
+    path = _DIR / f"{task}.json"
+    if not path.exists():
+        raise ValueError(f"no pretrained agent for task={task!r}; available: {available()}")
+    return json.loads(path.read_text())
+
+
+def env_kwargs(task: str) -> dict:
+    """The exact ``gym.make("DoubleWell-v0", **kwargs)`` arguments the agent was trained with."""
+    return dict(card(task)["env_kwargs"])
+
+
+def load(task: str):
+    """The SB3 model for ``task`` (CPU)."""
+    import stable_baselines3 as sb3
+
+    meta = card(task)
+    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[meta["algo"]]
+    return cls.load(_DIR / f"{task}.zip", device="cpu")

@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+
+from agents import controllers as C
+from agents.rollout import rollout
+from dwo_env import OscillatorParams
+
+P = OscillatorParams()  # mu = 0.24
+
+
+def test_protocol_and_predict_shapes():
+    ctrl = C.DelayedFeedback(0.1, 0.05, 0.1)
+    obs = np.random.default_rng(0).normal(size=(7, 6)).astype(np.float32)
+    a = ctrl(obs)
+    assert a.shape == (7, 1) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+    a1, state = ctrl.predict(obs[0])
+    assert a1.shape == (1,) and state is None
+    ab, _ = ctrl.predict(obs)
+    np.testing.assert_array_equal(ab, a)
+
+
+def test_saturation_is_clipped_and_reported():
+    ctrl = C.LinearFeedback(P, u_max=0.01, kp=10.0, kd=0.0)
+    obs = np.array([[1.0, 0, 1, 0, 0, 0], [0.64, 0, 1, 0, 0, 0]], np.float32)
+    a = ctrl(obs)
+    assert a[0, 0] == -1.0 and ctrl.saturation == 0.5
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="u_max"):
+        C.ZeroControl(-1.0)
+    with pytest.raises(ValueError, match="margin"):
+        C.MelnikovCancellation(P, 0.2, margin=1.5)
+    with pytest.raises(ValueError, match="k="):
+        C.ResonantHarmonic(P, 0.1, 0.01, 0.0, k=5)
+
+
+def test_cancellation_makes_controlled_melnikov_margin_negative():
+    from dwo_env.melnikov import melnikov_margin
+
+    assert melnikov_margin(P) > 0  # chaotic regime: manifolds intersect
+    ctrl = C.MelnikovCancellation(P, 0.25, margin=0.1)
+    assert ctrl.amplitude == pytest.approx(P.mu - 0.9 * ctrl.mu_c)
+    assert melnikov_margin(P, ctrl.state_time_policy()) < 0
+    # obs and state-time forms agree
+    t = np.linspace(0, 10, 7)
+    obs = np.stack([t * 0, t * 0, np.cos(P.omega * t), np.sin(P.omega * t), t * 0, t * 0], 1)
+    np.testing.assert_allclose(ctrl.force(obs), ctrl.state_time_policy()(t * 0, t * 0, t))
+
+
+def test_resonant_harmonic_tuning_on_the_controlled_melnikov_function():
+    from dwo_env.melnikov import critical_amplitude, melnikov_margin
+
+    Pm = P.replace(mu=0.12)  # just above mu_c = 0.0995
+    ctrl = C.ResonantHarmonic.tune(Pm, 0.1, k=1, n_phi=12)
+    # at resonance the best phase is anti-phase with the forcing, the amplitude mu - mu_c
+    assert ctrl.phi == pytest.approx(np.pi)
+    assert ctrl.eps == pytest.approx(Pm.mu - critical_amplitude(Pm), rel=1e-6)
+    assert melnikov_margin(Pm, ctrl.state_time_policy()) < 0
+    weaker = C.ResonantHarmonic(Pm, 0.1, 0.9 * ctrl.eps, ctrl.phi, 1)
+    assert melnikov_margin(Pm, weaker.state_time_policy()) > 0
+    # an even harmonic shifts the two branches' Melnikov functions in opposite directions:
+    # no amplitude makes both negative
+    assert C.ResonantHarmonic.tune(Pm, 0.1, k=2, n_phi=8).eps == np.inf
+    t = np.linspace(0, 10, 5)
+    obs = np.stack([t * 0, t * 0, np.cos(Pm.omega * t), np.sin(Pm.omega * t), t * 0, t * 0], 1)
+    for k in (1, 2, 3):
+        h = C.ResonantHarmonic(Pm, 0.1, 0.01, 0.7, k)
+        np.testing.assert_allclose(h.force(obs), h.state_time_policy()(t * 0, t * 0, t), atol=1e-12)
+
+
+def test_energy_pump_switches_wells_in_regular_regime():
+    Pj = P.replace(mu=0.05)
+    ctrl = C.EnergyPump(Pj, 0.1)
+    out = rollout(ctrl, dict(task="jump", mu=0.05, u_max=0.1, command_periods=10), n_envs=8,
+                  periods=40, seed=0, x0=Pj.well_bottom, v0=0.0, target_well=-1)
+    x, E, tg = out["x"], out["energy"], out["target"]
+    # the first command (-1) starts in the right well: it must be reached within the 10 periods
+    inside = (np.sign(x) == tg) & (E < 0)
+    assert not inside[0].any()
+    assert inside[199].all() and inside[399].all()  # end of the first two commands (20 steps/period)
+    assert (np.abs(out["u"]) <= 0.1 + 1e-12).all()
+
+
+def test_delayed_feedback_vanishes_on_a_periodic_orbit():
+    ctrl = C.DelayedFeedback(0.1, 0.3, 0.2)
+    obs = np.array([[0.3, 0.2, 1, 0, 0.3, 0.2]], np.float32)
+    assert ctrl(obs)[0, 0] == 0.0
