@@ -105,7 +105,12 @@ class ZeroControl(Controller):
 
 
 class MelnikovCancellation(Controller):
-    """Open-loop cancellation ``u = -(mu - (1 - margin)*mu_c) cos(omega t)``."""
+    """Open-loop cancellation ``u = -(mu - (1 - margin)*mu_c) cos(omega t)``.
+
+    ``margin > 0`` leaves the effective forcing ``(1 - margin)*mu_c`` below the Melnikov threshold;
+    ``margin < 0`` is a partial cancellation (above it: the tangle persists to first order, but the
+    motion may still settle on a regular attractor).
+    """
 
     tasks = ("suppress",)
 
@@ -113,8 +118,9 @@ class MelnikovCancellation(Controller):
         super().__init__(u_max)
         from dwo_env.melnikov import critical_amplitude
 
-        if not (0.0 <= margin < 1.0):
-            raise ValueError(f"margin={margin!r} is out of range: allowed 0 <= margin < 1")
+        if not (-1.0 < margin < 1.0):
+            raise ValueError(f"margin={margin!r} is out of range: allowed -1 < margin < 1 "
+                             "(negative: partial cancellation, effective forcing above mu_c)")
         self.params = params
         self.margin = float(margin)
         self.mu_c = float(critical_amplitude(params))

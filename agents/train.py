@@ -85,7 +85,7 @@ def _versions() -> dict:
 def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps: int | None = None,
           env_kwargs: dict | None = None, hyperparams: dict | None = None, out: str = "runs",
           name: str | None = None, tensorboard: bool = False, progress_bar: bool = True,
-          torch_threads: int = 1, command: str | None = None) -> Path:
+          torch_threads: int = 1, command: str | None = None, callback=None) -> Path:
     """Train one agent; returns its run folder (see the module docstring for its contents).
 
     Parameters
@@ -100,6 +100,8 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
         Updates the config's ``env_kwargs`` (DoubleWell-v0 arguments).
     hyperparams : dict, optional
         Updates the config (e.g. ``{"learning_rate": 1e-4}``).
+    callback : SB3 callback, optional
+        Passed to ``model.learn``.
     torch_threads : int
         ``torch.set_num_threads``; 1 by default (default threading made PPO ~20x slower on the
         shared 2-core machine).
@@ -130,7 +132,7 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
     (run / "command.txt").write_text(command or " ".join(sys.argv) + "\n")
     (run / "versions.json").write_text(json.dumps(_versions(), indent=2))
     t0 = time.perf_counter()
-    model.learn(n_timesteps, progress_bar=progress_bar)
+    model.learn(n_timesteps, progress_bar=progress_bar, callback=callback)
     wall = time.perf_counter() - t0
     model.save(run / "model.zip")
     (run / "args.json").write_text(json.dumps({"algo": algo, "task": task, "seed": seed,

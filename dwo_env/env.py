@@ -55,6 +55,7 @@ class EnvSettings:
     shaping: bool = False
     shaping_weight: float = 1.0
     shaping_gamma: float = 0.99
+    guide_weight: float = 0.0
 
     # derived -----------------------------------------------------------------------
     @property
@@ -124,7 +125,7 @@ def make_settings(**kwargs) -> EnvSettings:
         if name in s and s[name] > 1e30:
             raise ValueError(f"{name}={s[name]!r} is out of range: allowed 0 < {name} <= 1e30 "
                              "(observations are float32)")
-    for name in ("init_x", "init_v", "termination_penalty", "shaping_weight"):
+    for name in ("init_x", "init_v", "termination_penalty", "shaping_weight", "guide_weight"):
         if name in s:
             s[name] = _positive(name, s[name], allow_zero=True)
     for name in ("control_steps_per_period", "substeps"):
@@ -210,7 +211,8 @@ class DoubleWellEnv(gym.Env):
     ## Rewards
     See :mod:`dwo_env.tasks`. ``suppress``: ``-|state - state(t-T)|^2/x_max^2 - effort_weight*a^2``
     (period-1 motion costs nothing but the control). ``jump``: ``1[captured in the target well]
-    - 0.25*(x/x_b - target)^2 - effort_weight*a^2``. ``-termination_penalty`` on termination.
+    - guide_weight*(x/x_b - target)^2 - effort_weight*a^2`` (guide_weight 0 by default).
+    ``-termination_penalty`` on termination.
 
     ## Starting State
     x0 ~ U(-init_x, init_x), v0 ~ U(-init_v, init_v), t0 = 0; for ``jump`` the first target is ±1
@@ -253,7 +255,7 @@ class DoubleWellEnv(gym.Env):
     ``substeps`` (10), ``max_periods`` (100), ``x_bound`` (10), ``v_bound`` (10), ``init_x`` (1.5),
     ``init_v`` (1.0), ``effort_weight`` (task default), ``command_periods`` (jump, 10),
     ``termination_penalty`` (10), ``shaping`` (False), ``shaping_weight`` (1), ``shaping_gamma``
-    (0.99), ``render_mode`` (None, "rgb_array", "human").
+    (0.99), ``guide_weight`` (jump, 0), ``render_mode`` (None, "rgb_array", "human").
 
     >>> import gymnasium as gym, dwo_env
     >>> env = gym.make("DoubleWell-v0", task="suppress", mu=0.24)

@@ -21,11 +21,14 @@ Tasks
     Drive the oscillator into the commanded well ``target`` in {-1, +1} (in the observation)
     and keep it there; the command flips every ``command_periods`` forcing periods. Reward
 
-        r = 1[sgn(x) = target and H(x, v) < 0] - 0.25 * (x/x_b - target)^2 - effort_weight * a^2
+        r = 1[sgn(x) = target and H(x, v) < 0] - guide_weight * (x/x_b - target)^2 - effort_weight * a^2
 
     with ``x_b`` the well bottom (1 when the system has no double well) and ``H`` the
     unperturbed energy (the barrier top is H = 0): the first term pays for being captured in
-    the target well, the second is a dense guide toward it.
+    the target well, the second (off by default) is a positional guide toward it. The guide
+    has a trap: with ``u_max`` below the largest static restoring force, leaning statically
+    toward the barrier pays more than swinging (pumping energy); the energy-based shaping
+    (``shaping=True``) rewards the swing instead.
 
 Shaping (``shaping`` kwarg, off by default: a potential-based term built from the Melnikov scales)
 and the safety cost (``info["cost"]``) live here too; their formulas are in
@@ -90,7 +93,7 @@ def _clip(y, hi):
 
 #: Layout of the task-scale array ``sc`` shared by both kernels (see :func:`pack_scales`).
 SC_FIELDS = ("x_scale", "x_b", "effort_w", "x_bound", "v_bound", "penalty", "V_b", "x_max",
-             "safety", "shape_w", "shape_gamma")
+             "safety", "shape_w", "shape_gamma", "guide_w")
 
 
 @njit(cache=True, inline="always")
@@ -141,7 +144,7 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma,
     else:
         inside = 1.0 if (x * target > 0.0 and H < 0.0) else 0.0
         e = x / x_b - target
-        r = inside - 0.25 * e * e - effort_w * a * a
+        r = inside - sc[11] * e * e - effort_w * a * a
     if sc[9] != 0.0:
         H_old = _energy(x_old, v_old, delta, gamma, q)
         r += sc[10] * _potential_phi(task, x, v, H, target_new, sc) - \
@@ -175,7 +178,7 @@ def pack_scales(settings) -> np.ndarray:
     vals = {"x_scale": st.x_scale, "x_b": st.x_b, "effort_w": st.effort, "x_bound": st.x_bound,
             "v_bound": st.v_bound, "penalty": st.termination_penalty, "V_b": V_b, "x_max": x_max,
             "safety": 1.0 if dw else 0.0, "shape_w": st.shaping_weight if st.shaping else 0.0,
-            "shape_gamma": st.shaping_gamma}
+            "shape_gamma": st.shaping_gamma, "guide_w": st.guide_weight}
     return np.array([vals[k] for k in SC_FIELDS], dtype=np.float64)
 
 

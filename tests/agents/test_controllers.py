@@ -30,7 +30,7 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="u_max"):
         C.ZeroControl(-1.0)
     with pytest.raises(ValueError, match="margin"):
-        C.MelnikovCancellation(P, 0.2, margin=1.5)
+        C.MelnikovCancellation(P, 0.2, margin=1.0)
     with pytest.raises(ValueError, match="k="):
         C.ResonantHarmonic(P, 0.1, 0.01, 0.0, k=5)
 

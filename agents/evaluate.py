@@ -1,0 +1,210 @@
+"""Evaluate any policy (SB3 model or classical controller) on a task with chaos diagnostics.
+
+    dwo evaluate --task suppress --policy pretrained|zero|cancellation|pyragas|run:DIR [...]
+
+:func:`evaluate` runs the policy in closed loop from many initial conditions (the env's reset
+distribution, env i seeded ``seed + i``) over a fixed horizon of forcing periods and returns one
+row of metrics with 95% confidence intervals:
+
+* ``return``: mean episode return over the horizon (the env's reward);
+* ``u_rms``, ``u_peak``: RMS and peak ``|u|`` over the whole horizon; ``saturation``: fraction of
+  steps at which the policy asked for more than ``u_max`` (clipped);
+* ``lambda1``: closed-loop maximal Lyapunov exponent per initial condition
+  (:func:`analysis.lyapunov.max_lyapunov_batch`, two-trajectory method; the same horizon for all
+  policies: ``transient`` periods then the rest averaged);
+* ``K``: 0-1 test for chaos on the stroboscopic series of x after the transient;
+* ``regular``: fraction of initial conditions with lambda1 < 0 and K < 0.1;
+* ``in_target``: fraction of time in the commanded well (jump) / inside the potential well
+  below the separatrix energy (suppress);
+* jump: ``met``: fraction of switch commands met, i.e. the commanded well reached (sgn x = target
+  and H < 0) within ``within_periods`` forcing periods and held until the next command (commands
+  that find the state already in the commanded well are not counted);
+  ``switch_time``: median time (forcing periods) to reach it, over the met commands.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dwo_env.env import make_settings
+
+from .rollout import rollout
+
+__all__ = ["evaluate", "EvalResult", "format_table", "wilson_interval", "command_stats"]
+
+
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion k/n."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def _mean_ci(a) -> tuple[float, float, float]:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return (math.nan, math.nan, math.nan)
+    m = float(a.mean())
+    h = 1.96 * float(a.std(ddof=1)) / math.sqrt(a.size) if a.size > 1 else 0.0
+    return (m, m - h, m + h)
+
+
+@dataclass
+class EvalResult:
+    """Metrics of one policy on one task; per-initial-condition arrays in ``per_ic``."""
+
+    name: str
+    task: str
+    n: int
+    periods: float
+    metrics: dict = field(default_factory=dict)
+    per_ic: dict = field(default_factory=dict)
+    traces: dict = field(default_factory=dict)
+
+    def row(self) -> dict:
+        return {"policy": self.name, **self.metrics}
+
+
+def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
+                  within_periods: float) -> dict:
+    """Commands met within ``within_periods`` periods and held, from recorded trajectories.
+
+    ``x, energy, target`` have shape (steps + 1, n) (one row per control step, the initial state
+    first). A command is an interval of constant target; it is met when the state is in the
+    commanded well (sgn x = target and H < 0) from some step within ``within_periods`` periods of
+    the command's start until the command's end. Only switch commands count (the state is not in
+    the commanded well when the command starts); the others are reported as ``n_trivial``.
+    """
+    n_steps = x.shape[0] - 1
+    captured = energy < 0
+    sx = np.sign(x)
+    met, times, trivial, total, efforts = 0, [], 0, 0, []
+    limit = int(round(within_periods * steps_per_period))
+    for start in range(0, n_steps, command_steps):
+        end = min(start + command_steps, n_steps)
+        if end - start < min(command_steps, limit):
+            break  # incomplete last command
+        tg = target[start]  # the command (row k holds the target in force for step k)
+        seg = (sx[start + 1:end + 1] == tg) & captured[start + 1:end + 1]  # states after each step
+        # last index from which the state stays inside to the end
+        stays = np.flip(np.logical_and.accumulate(np.flip(seg, 0), 0), 0)
+        first = np.where(stays.any(0), stays.argmax(0), -1)
+        for i in range(x.shape[1]):
+            if sx[start, i] == tg[i] and captured[start, i]:
+                trivial += 1  # already in the commanded well: not a switch command
+                continue
+            total += 1
+            if 0 <= first[i] < limit:
+                met += 1
+                times.append((first[i] + 1) / steps_per_period)
+    return {"commands": total, "met": met, "n_trivial": trivial,
+            "switch_times": np.array(times)}
+
+
+def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, name: str = "policy",
+             n: int = 32, periods: float = 500, transient: int = 100, seed: int = 0,
+             within_periods: float = 5.0, lyapunov: bool = True, progress: bool = False,
+             keep_traces: int = 2) -> EvalResult:
+    """Evaluate ``policy`` (``a = policy(obs[n, d])`` or anything with SB3's ``predict``).
+
+    Parameters
+    ----------
+    policy : callable or SB3 model or controller
+    task : {"suppress", "jump"}
+    env_kwargs : dict
+        DoubleWell-v0 arguments (physical parameters, ``u_max``, ...) the policy acts in.
+    n : int
+        Number of initial conditions (and, for jump, command sequences).
+    periods : float
+        Horizon in forcing periods (the same for every policy compared).
+    transient : int
+        Periods excluded from the Lyapunov average and the 0-1 test.
+    seed : int
+        Seeds the initial conditions (env i gets ``seed + i``) and the Lyapunov perturbations.
+    within_periods : float
+        jump: deadline for a command to be met.
+    """
+    from analysis.lyapunov import max_lyapunov_batch
+    from analysis.policies import as_policy
+    from analysis.zero_one import zero_one_test
+
+    kw = dict(env_kwargs or {})
+    kw["task"] = task
+    st = make_settings(**kw)
+    P = st.params
+    pol = as_policy(policy)
+    if hasattr(policy, "reset_stats"):
+        policy.reset_stats()
+    rec = rollout(pol, kw, n_envs=n, periods=periods, seed=seed)
+    u, x, E = rec["u"][1:], rec["x"], rec["energy"]
+    cps = st.control_steps_per_period
+    per = {"return": rec["reward"][1:].sum(0), "u_rms": np.sqrt((u ** 2).mean(0)),
+           "u_peak": np.abs(u).max(0), "saturation": rec["saturated"][1:].mean(0)}
+    if task == "jump":
+        per["in_target"] = ((np.sign(x[1:]) == rec["target"][1:]) & (E[1:] < 0)).mean(0)
+    else:
+        per["in_target"] = (E[1:] < 0).mean(0)
+    strobe = x[transient * cps::cps]  # x at t = kT after the transient
+    per["K"] = np.array([zero_one_test(strobe[:, i], seed=seed) for i in range(n)])
+    if lyapunov:
+        x0, v0 = rec["x"][0], rec["v"][0]
+        lopts = {}
+        if task == "jump":
+            lopts = {"command_periods": st.command_periods}
+        lb = max_lyapunov_batch(P, x0, v0, transient, int(round(periods)) - transient,
+                                steps_per_period=cps * st.substeps, policy=pol, seed=seed,
+                                control_steps_per_period=cps, u_max=st.u_max, task=task,
+                                task_options=lopts or None, progress=progress) \
+            if task == "suppress" else None
+        per["lambda1"] = lb.lam if lb is not None else np.full(n, np.nan)
+    else:
+        per["lambda1"] = np.full(n, np.nan)
+    m = {}
+    for key in ("return", "u_rms", "u_peak", "saturation", "in_target", "K", "lambda1"):
+        m[key], m[key + "_lo"], m[key + "_hi"] = _mean_ci(per[key])
+    m["u_rms_median"] = float(np.median(per["u_rms"]))
+    if task == "suppress":
+        ok = (per["lambda1"] < 0) & (per["K"] < 0.1)
+        m["regular"] = float(ok.mean())
+        m["regular_lo"], m["regular_hi"] = wilson_interval(int(ok.sum()), n)
+    else:
+        cs = command_stats(x, E, rec["target"], cps, st.command_steps, within_periods)
+        k, tot = cs["met"], cs["commands"]
+        m["met"] = k / tot if tot else math.nan
+        m["met_lo"], m["met_hi"] = wilson_interval(k, tot)
+        m["commands"] = tot
+        m["switch_time"] = float(np.median(cs["switch_times"])) if k else math.nan
+    traces = {key: rec[key][:, :keep_traces] for key in ("t", "x", "v", "u")}
+    return EvalResult(name=name, task=task, n=n, periods=periods, metrics=m, per_ic=per, traces=traces)
+
+
+def format_table(results: list[EvalResult]) -> str:
+    """A plain-text comparison table (mean [95% CI])."""
+    if not results:
+        return ""
+    task = results[0].task
+    cols = ["return", "u_rms", "u_rms_median", "u_peak", "saturation", "K", "in_target"]
+    cols += ["lambda1", "regular"] if task == "suppress" else ["met", "switch_time"]
+    head = ["policy"] + cols
+    rows = []
+    for r in results:
+        m = r.metrics
+        row = [r.name]
+        for c in cols:
+            if c + "_lo" in m and math.isfinite(m.get(c + "_lo", math.nan)):
+                row.append(f"{m[c]:.4g} [{m[c + '_lo']:.3g}, {m[c + '_hi']:.3g}]")
+            else:
+                row.append(f"{m[c]:.4g}")
+        rows.append(row)
+    w = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
+    lines = ["  ".join(h.ljust(k) for h, k in zip(head, w)), "  ".join("-" * k for k in w)]
+    lines += ["  ".join(str(c).ljust(k) for c, k in zip(row, w)) for row in rows]
+    return "\n".join(lines)

@@ -1,0 +1,68 @@
+"""End-to-end pipeline checks: short training runs, reload, rl-zoo3 entry point."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+
+def test_short_ppo_run_saves_everything_and_reloads_identically(tmp_path):
+    import stable_baselines3 as sb3
+
+    from agents.evaluate import evaluate
+    from agents.train import learning_curve, load_hyperparams, train
+
+    run = train("ppo", "suppress", seed=1, timesteps=2048, out=str(tmp_path), name="r",
+                hyperparams={"n_steps": 128, "batch_size": 256, "n_epochs": 1},
+                env_kwargs={"max_periods": 5}, progress_bar=False)
+    for f in ("model.zip", "config.yml", "command.txt", "args.json", "versions.json", "progress.csv"):
+        assert (run / f).exists(), f
+    args = json.loads((run / "args.json").read_text())
+    assert args["seed"] == 1 and args["n_timesteps"] == 2048
+    ts, rew = learning_curve(run)
+    assert len(ts) >= 1 and np.isfinite(rew).all()
+    model = sb3.PPO.load(run / "model.zip", device="cpu")
+    kw = load_hyperparams("ppo", "suppress")["env_kwargs"]
+    kw.pop("task")
+    r1 = evaluate(model, "suppress", env_kwargs=kw, n=4, periods=30, transient=10)
+    model2 = sb3.PPO.load(run / "model.zip", device="cpu")
+    r2 = evaluate(model2, "suppress", env_kwargs=kw, n=4, periods=30, transient=10)
+    for key in ("return", "u_rms", "lambda1", "K"):
+        np.testing.assert_array_equal(r1.per_ic[key], r2.per_ic[key])
+
+
+def test_training_is_reproducible_from_seed(tmp_path):
+    from agents.train import train
+
+    kw = dict(timesteps=1024, hyperparams={"n_steps": 64, "batch_size": 128, "n_epochs": 1},
+              env_kwargs={"max_periods": 3}, progress_bar=False, out=str(tmp_path))
+    a = train("ppo", "jump", seed=3, name="a", **kw)
+    b = train("ppo", "jump", seed=3, name="b", **kw)
+    import stable_baselines3 as sb3
+
+    pa = sb3.PPO.load(a / "model.zip").policy.state_dict()
+    pb = sb3.PPO.load(b / "model.zip").policy.state_dict()
+    for k in pa:
+        assert (pa[k] == pb[k]).all(), k
+
+
+def test_sac_short_run(tmp_path):
+    from agents.train import train
+
+    run = train("sac", "suppress", seed=0, timesteps=300, out=str(tmp_path), name="s",
+                hyperparams={"learning_starts": 100, "n_envs": 2}, env_kwargs={"max_periods": 2},
+                progress_bar=False)
+    assert (run / "model.zip").exists()
+
+
+def test_rl_zoo3_entry_point(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "DoubleWell-v0",
+           "--gym-packages", "dwo_env", "-n", "300", "--eval-freq", "-1", "-f", str(tmp_path), "--seed", "0"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "ppo" / "DoubleWell-v0_1" / "DoubleWell-v0.zip").exists()
