@@ -12,7 +12,10 @@ row of metrics with 95% confidence intervals:
 * ``lambda1``: closed-loop maximal Lyapunov exponent per initial condition
   (:func:`analysis.lyapunov.max_lyapunov_batch`, two-trajectory method; the same horizon for all
   policies: ``transient`` periods then the rest averaged);
-* ``K``: 0-1 test for chaos on the stroboscopic series of x after the transient;
+* ``K``: 0-1 test for chaos on the stroboscopic series of x after the transient; a series whose
+  spread is below ``K_TOL`` (1e-6, relative) counts as constant (K = 0): a feedback policy acts
+  on float32 observations, so a stabilised orbit keeps a deterministic jitter of ~1e-9 that the
+  0-1 test would otherwise read as noise (K near 1);
 * ``regular``: fraction of initial conditions with lambda1 < 0 and K < 0.1;
 * ``in_target``: fraction of time in the commanded well (jump) / inside the potential well
   below the separatrix energy (suppress);
@@ -33,7 +36,10 @@ from dwo_env.env import make_settings
 
 from .rollout import rollout
 
-__all__ = ["evaluate", "EvalResult", "format_table", "wilson_interval", "command_stats"]
+__all__ = ["evaluate", "EvalResult", "format_table", "wilson_interval", "command_stats", "K_TOL"]
+
+#: Relative spread below which a stroboscopic series is constant for the 0-1 test.
+K_TOL = 1e-6
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -132,6 +138,35 @@ def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, 
     within_periods : float
         jump: deadline for a command to be met.
     """
+    with _torch_threads(1):
+        return _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, within_periods,
+                         lyapunov, progress, keep_traces)
+
+
+class _torch_threads:
+    """Run with ``torch.set_num_threads(k)`` if torch is loaded (restored afterwards)."""
+
+    def __init__(self, k):
+        self.k = k
+        self.old = None
+
+    def __enter__(self):
+        import sys
+
+        torch = sys.modules.get("torch")
+        if torch is not None:
+            self.old = torch.get_num_threads()
+            torch.set_num_threads(self.k)
+
+    def __exit__(self, *exc):
+        import sys
+
+        if self.old is not None:
+            sys.modules["torch"].set_num_threads(self.old)
+
+
+def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, within_periods, lyapunov,
+              progress, keep_traces):
     from analysis.lyapunov import max_lyapunov_batch
     from analysis.policies import as_policy
     from analysis.zero_one import zero_one_test
@@ -153,7 +188,7 @@ def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, 
     else:
         per["in_target"] = (E[1:] < 0).mean(0)
     strobe = x[transient * cps::cps]  # x at t = kT after the transient
-    per["K"] = np.array([zero_one_test(strobe[:, i], seed=seed) for i in range(n)])
+    per["K"] = np.array([zero_one_test(strobe[:, i], seed=seed, tol=K_TOL) for i in range(n)])
     if lyapunov:
         x0, v0 = rec["x"][0], rec["v"][0]
         lopts = {}
