@@ -1,0 +1,360 @@
+"""Lyapunov exponents of the forced double-well oscillator, open and closed loop.
+
+    x'' + alpha*sgn(v)|v|^p + delta*x + gamma*sgn(x)|x|^(q-1) = mu*cos(omega*t) + u(t)
+
+* :func:`max_lyapunov` / :func:`max_lyapunov_batch`: the maximal exponent lambda_1 by two-
+  trajectory renormalisation (Benettin et al. 1980; Wolf et al. 1985). It needs no Jacobian,
+  so it is valid for the non-smooth damping of p < 1 (the paper's p = 0.5) and for any policy.
+* :func:`lyapunov_spectrum`: both exponents from the variational equations with Gram-Schmidt
+  re-orthonormalisation, for the smooth vector fields only (p >= 1 and q >= 2 or gamma = 0). Its
+  sum is the time average of the divergence ``-alpha*p*<|v|^(p-1)>`` (``-alpha`` at p = 1).
+
+Numerics (all estimators)
+-------------------------
+Fixed-step RK4 with ``steps_per_period`` steps per forcing period ``T = 2*pi/omega``; time
+starts at t0 = 0 from ``(x0, v0)``. The forcing phase is re-anchored exactly at every period
+start (it never drifts). The first ``transient_periods`` periods are integrated with the
+perturbation already running and renormalised (which aligns it with the most unstable direction)
+but not recorded; the exponent averages the next ``periods`` periods. Exponents are per unit
+time.
+
+Two-trajectory method: the companion starts at ``(x0, v0) + d0*(cos th, sin th)``, ``th = pi/4``
+(``seed=None``) or random from ``seed``; every ``renorm_every`` RK4 steps (default one forcing
+period) the distance ``d`` in (x, v) is measured, ``ln(d/d0)`` accumulated and the companion
+pulled back to distance ``d0`` along the same direction. The renormalisation interval must keep
+the pair linear (``d0*exp(lambda_1*interval)`` small against the attractor) and resolvable
+(``d0*exp(lambda*interval)`` well above the rounding ``~1e-16*|x|``): one period is fine for this
+oscillator. A pair that collapses to exactly zero distance (finite-time convergence, possible
+with p < 1 when the motion comes to rest) gives ``lambda_1 = -inf``.
+
+Closed loop
+-----------
+With ``policy=...`` both trajectories of every pair are controlled as in ``DoubleWell-v0``: every
+``T/control_steps_per_period`` the policy gets the float32 observations of all references and
+companions in one batched call (``obs`` rows ``0..n-1`` references, ``n..2n-1`` companions),
+the force ``u = u_max*clip(a, -1, 1)`` is held over the ``steps_per_period /
+control_steps_per_period`` RK4 steps of the interval (zero-order hold), and the ``"suppress"``
+observation carries the delayed state ``(x(t-T), v(t-T))`` from a ring buffer of the states at
+the control instants, initialised with the initial state, exactly as the env does. The closed
+loop with delayed feedback is a system with memory: a companion's ring buffer is part of its
+state and is scaled together with ``(x, v)`` at each renormalisation (the distance is measured
+in (x, v)). With a policy that ignores its input the closed loop reproduces the open loop
+exactly (tested).
+
+Why the closed-loop default ``d0`` is larger (1e-4 instead of 1e-8): the observations are float32
+(relative resolution 6e-8), so a perturbation of 1e-8 is invisible to the policy most of the time
+and a one-ulp flip of an observation is a kick six times larger than the perturbation. The
+estimator would then measure a different, quantised feedback. With ``d0 = 1e-4`` the policy
+resolves the perturbation to ~1e-3 and the pair stays linear (tested on a linear feedback whose
+closed-loop exponent is known).
+
+References
+----------
+G. Benettin, L. Galgani, A. Giorgilli, J.-M. Strelcyn, Meccanica 15 (1980) 9-30.
+A. Wolf, J. B. Swift, H. L. Swinney, J. A. Vastano, Physica D 16 (1985) 285-317.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from dwo_env.dynamics import modes
+from dwo_env.params import OscillatorParams
+
+from . import _kernels as K
+from .policies import ControlSettings, as_policy
+
+__all__ = [
+    "max_lyapunov",
+    "max_lyapunov_batch",
+    "lyapunov_spectrum",
+    "LyapunovBatch",
+    "DEFAULT_D0_OPEN",
+    "DEFAULT_D0_CLOSED",
+]
+
+#: Default initial separation of the two-trajectory method, open loop.
+DEFAULT_D0_OPEN = 1e-8
+#: Default initial separation with a policy (float32 observations; see the module docstring).
+DEFAULT_D0_CLOSED = 1e-4
+
+
+@dataclasses.dataclass
+class LyapunovBatch:
+    """lambda_1 for many initial conditions, with the control effort of the closed loop.
+
+    Attributes
+    ----------
+    lam : ndarray (n,)
+        lambda_1 per initial condition (per unit time). NaN for a trajectory that escaped,
+        -inf for a pair that collapsed to zero distance.
+    stderr : ndarray (n,)
+        Batch-means standard error of ``lam`` (10 blocks of the averaging window; NaN if it
+        has fewer than 20 renormalisations).
+    t_history, history : ndarray (n_renorm,), (n_renorm, n)
+        Averaging time after each renormalisation and the running estimate there (convergence).
+    u_rms : ndarray (n,)
+        RMS force ``sqrt(<u^2>)`` of the reference trajectory over the averaging window (0 in
+        open loop), in force units (``u = u_max*a``).
+    u_abs_max : ndarray (n,)
+        Largest ``|u|`` over the averaging window.
+    saturation : ndarray (n,)
+        Fraction of control steps of the averaging window at the actuator limit, ``|clip(a)| = 1``.
+    clipped : ndarray (n,)
+        Fraction of control steps whose raw action was outside [-1, 1] (the env's
+        ``info["saturated"]``).
+    x_min, x_max : ndarray (n,)
+        Extremes of x over the averaging window (attractor size).
+    d0, renorm_every, steps_per_period : float, int, int
+        The settings used.
+    closed_loop : bool
+        Whether a policy acted.
+    """
+
+    lam: np.ndarray
+    stderr: np.ndarray
+    t_history: np.ndarray
+    history: np.ndarray
+    u_rms: np.ndarray
+    u_abs_max: np.ndarray
+    saturation: np.ndarray
+    clipped: np.ndarray
+    x_min: np.ndarray
+    x_max: np.ndarray
+    d0: float
+    renorm_every: int
+    steps_per_period: int
+    closed_loop: bool
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Per initial condition: did the actuator hit its limit at least once?"""
+        return self.saturation > 0
+
+    @property
+    def fraction_negative(self) -> float:
+        """Fraction of initial conditions with lambda_1 < 0 (regular closed-loop motion)."""
+        return float(np.mean(self.lam < 0))
+
+
+def _validate(params, transient_periods, periods, steps_per_period, renorm_every, policy, d0,
+              control_steps_per_period, u_max, task, task_options):
+    K.check_params(params)
+    tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    pol = as_policy(policy)
+    control = None
+    if pol is not None:
+        control = ControlSettings.make(control_steps_per_period, u_max, task, task_options)
+        if spp % control.control_steps_per_period:
+            raise ValueError(f"steps_per_period={spp} must be a multiple of control_steps_per_period="
+                             f"{control.control_steps_per_period} (whole RK4 steps per control interval)")
+    d0 = K.check_d0(d0, DEFAULT_D0_OPEN if pol is None else DEFAULT_D0_CLOSED)
+    return tr, n, spp, R, pol, control, d0
+
+
+def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: int, periods: int, *,
+                       steps_per_period: int = 200, d0: float | None = None,
+                       renorm_every: int | None = None, policy=None, seed: int | None = None,
+                       control_steps_per_period: int = 20, u_max: float = 0.1,
+                       task: str = "suppress", task_options: dict | None = None,
+                       progress: bool | None = None, parallel: bool | None = None) -> LyapunovBatch:
+    """lambda_1 from many initial conditions at once (two-trajectory method, batched).
+
+    Open loop: one SIMD numba kernel over all pairs. Closed loop: one policy call per control
+    step for all references and companions (``2n`` rows), then one numba call for the interval.
+
+    Parameters
+    ----------
+    params : OscillatorParams
+        Physical constants.
+    x0s, v0s : array_like (n,) or scalars
+        Initial conditions at t0 = 0 (broadcast together).
+    transient_periods : int
+        Forcing periods discarded before averaging (>= 0).
+    periods : int
+        Forcing periods averaged (>= 1).
+    steps_per_period : int
+        RK4 steps per forcing period (default 200; with a policy a multiple of
+        ``control_steps_per_period``: 200 = 20 control steps x 10 substeps, the env's default).
+    d0 : float, optional
+        Initial separation; default 1e-8 open loop, 1e-4 with a policy (module docstring).
+    renorm_every : int, optional
+        RK4 steps between renormalisations; default ``steps_per_period`` (one forcing period).
+    policy : callable or SB3 model, optional
+        ``policy(obs[n, obs_dim]) -> actions[n, 1]`` (see :mod:`analysis.policies`); None is the
+        uncontrolled oscillator.
+    seed : int, optional
+        Random initial perturbation directions (one per initial condition); None: (1, 1)/sqrt(2).
+    control_steps_per_period, u_max, task, task_options
+        Closed loop only, as the env's kwargs: control interval ``T/control_steps_per_period``,
+        force ``u = u_max*clip(a, -1, 1)``, observation layout of ``task`` ("suppress" or "jump");
+        ``task_options`` may hold ``target_well`` (+1/-1, jump), ``command_periods`` (jump),
+        ``x_bound``, ``v_bound`` (observation clipping).
+    progress : bool, optional
+        tqdm progress bar; default: only for runs estimated to take more than a few seconds.
+    parallel : bool, optional
+        Open loop: numba ``prange`` over blocks of lanes (bitwise the same result); default on
+        from 128 initial conditions when numba has more than one thread.
+
+    Returns
+    -------
+    LyapunovBatch
+    """
+    tr, n, spp, R, pol, control, d0 = _validate(params, transient_periods, periods, steps_per_period,
+                                                renorm_every, policy, d0, control_steps_per_period,
+                                                u_max, task, task_options)
+    x0, v0, _ = K.check_states(x0s, v0s)
+    dc, ds = K.directions(x0.size, seed)
+    if pol is None:
+        lp = K.lane_params(params, n=x0.size)
+        run = K.run_open(lp, x0, v0, transient=tr, periods=n, spp=spp, lyap=True, d0=d0, R=R,
+                         dirc=dc, dirs=ds, progress=progress, parallel=parallel,
+                         desc="max_lyapunov")
+    else:
+        run = K.run_closed(params, x0, v0, transient=tr, periods=n, spp=spp, policy=pol,
+                           control=control, lyap=True, d0=d0, R=R, dirc=dc, dirs=ds,
+                           progress=progress, desc="max_lyapunov (closed loop)")
+    lam = run.lam
+    K.warn_non_finite(run.x + run.v, "trajectories")
+    t, hist = run.history()
+    zeros = np.zeros(x0.size)
+    closed = pol is not None
+    return LyapunovBatch(lam=lam, stderr=run.stderr(), t_history=t[:, 0], history=hist,
+                         u_rms=run.u_rms if closed else zeros,
+                         u_abs_max=run.u_abs_max if closed else zeros.copy(),
+                         saturation=run.at_limit if closed else zeros.copy(),
+                         clipped=run.clipped if closed else zeros.copy(),
+                         x_min=run.x_min, x_max=run.x_max, d0=d0, renorm_every=R,
+                         steps_per_period=spp, closed_loop=closed)
+
+
+def max_lyapunov(params: OscillatorParams, x0: float, v0: float, transient_periods: int, periods: int,
+                 *, steps_per_period: int = 200, d0: float | None = None,
+                 renorm_every: int | None = None, policy=None, seed: int | None = None,
+                 return_history: bool = False, return_info: bool = False,
+                 control_steps_per_period: int = 20, u_max: float = 0.1, task: str = "suppress",
+                 task_options: dict | None = None, progress: bool | None = None):
+    """Maximal Lyapunov exponent lambda_1 (per unit time) by two-trajectory renormalisation.
+
+    Valid for the non-smooth damping p < 1 (no Jacobian is used), open or closed loop. See
+    :func:`max_lyapunov_batch` for the parameters (here one initial condition ``(x0, v0)``).
+
+    Returns
+    -------
+    lam : float
+        lambda_1; negative for regular (periodic) motion, positive for chaos.
+    history : ndarray (n_renorm,), only with ``return_history``
+        Running estimate after each renormalisation of the averaging window (convergence);
+        ``history[-1] == lam``. The times are ``info["t_history"]``.
+    info : dict, only with ``return_info``
+        ``t_history``, ``stderr`` (batch-means standard error of lam), ``u_rms`` (RMS force over the averaging window, 0 open loop),
+        ``u_abs_max``, ``saturation`` (fraction of control steps at the limit |a| = 1),
+        ``saturated`` (bool), ``clipped`` (fraction of raw actions outside [-1, 1]),
+        ``x_min``, ``x_max``, ``d0``, ``renorm_every``, ``steps_per_period``.
+
+    Examples
+    --------
+    >>> from dwo_env import OscillatorParams
+    >>> lam = max_lyapunov(OscillatorParams(mu=0.24), 0.45, 0.1, 300, 1500)  # doctest: +SKIP
+    """
+    if np.ndim(x0) != 0 or np.ndim(v0) != 0:
+        raise ValueError("x0 and v0 must be scalars here; use max_lyapunov_batch for many")
+    b = max_lyapunov_batch(params, x0, v0, transient_periods, periods, steps_per_period=steps_per_period,
+                           d0=d0, renorm_every=renorm_every, policy=policy, seed=seed,
+                           control_steps_per_period=control_steps_per_period, u_max=u_max, task=task,
+                           task_options=task_options, progress=progress, parallel=False)
+    lam = float(b.lam[0])
+    out: list = [lam]
+    if return_history:
+        out.append(b.history[:, 0].copy())
+    if return_info:
+        out.append({"t_history": b.t_history, "stderr": float(b.stderr[0]),
+                    "u_rms": float(b.u_rms[0]),
+                    "u_abs_max": float(b.u_abs_max[0]), "saturation": float(b.saturation[0]),
+                    "saturated": bool(b.saturated[0]), "clipped": float(b.clipped[0]),
+                    "x_min": float(b.x_min[0]), "x_max": float(b.x_max[0]), "d0": b.d0,
+                    "renorm_every": b.renorm_every, "steps_per_period": b.steps_per_period})
+    return lam if len(out) == 1 else tuple(out)
+
+
+def _require_smooth(params: OscillatorParams) -> None:
+    if params.p == 0.0:
+        raise ValueError(
+            "p=0.0: lyapunov_spectrum needs a differentiable vector field, but dry friction "
+            "alpha*sgn(v) jumps at v = 0 (its Jacobian misses the jump's contribution); use "
+            "max_lyapunov (two-trajectory method, no Jacobian)")
+    if params.p < 1.0:
+        raise ValueError(
+            f"p={params.p!r}: lyapunov_spectrum needs p >= 1: the Jacobian of the damping "
+            f"sgn(v)|v|^p is p|v|^(p-1), which is infinite at v = 0 for p < 1 (the vector field is "
+            "only Hoelder continuous there); use max_lyapunov (two-trajectory method, no Jacobian)")
+    if params.gamma != 0.0 and params.q < 2.0:
+        raise ValueError(
+            f"q={params.q!r}: lyapunov_spectrum needs q >= 2 (or gamma = 0): the Jacobian of the "
+            f"restoring term gamma*sgn(x)|x|^(q-1) is gamma*(q-1)|x|^(q-2), infinite or undefined "
+            "at x = 0 for q < 2; use max_lyapunov")
+
+
+def lyapunov_spectrum(params: OscillatorParams, x0: float, v0: float, transient_periods: int,
+                      periods: int, *, steps_per_period: int = 200, renorm_every: int | None = None,
+                      seed: int | None = None, return_history: bool = False,
+                      return_divergence: bool = False):
+    """Both Lyapunov exponents from the variational equations (tangent space, open loop).
+
+    The tangent vectors are integrated with the RK4 stages of the trajectory (they follow the
+    exact derivative of the RK4 map) and re-orthonormalised by Gram-Schmidt (QR) every
+    ``renorm_every`` RK4 steps (default one forcing period). Smooth vector fields only: p >= 1
+    and q >= 2 (or gamma = 0); otherwise ValueError explaining why (use :func:`max_lyapunov`).
+    A policy is not supported: it would need the derivative of the policy.
+
+    Parameters
+    ----------
+    params, x0, v0, transient_periods, periods, steps_per_period, renorm_every
+        As :func:`max_lyapunov`.
+    seed : int, optional
+        Random initial orthonormal frame; None: the identity.
+    return_history : bool
+        Also return the running estimates, shape (n_renorm, 2).
+    return_divergence : bool
+        Also return the time average of the divergence ``-alpha*p*<|v|^(p-1)>`` over the
+        averaging window (RK4-weighted quadrature), which the sum of the exponents equals.
+
+    Returns
+    -------
+    spectrum : ndarray (2,)
+        ``[lambda_1, lambda_2]`` per unit time, in Gram-Schmidt order (the first column carries
+        the largest growth, so lambda_1 >= lambda_2 up to the finite-time error).
+    history : ndarray (n_renorm, 2), only with ``return_history``
+    divergence : float, only with ``return_divergence``
+    """
+    K.check_params(params)
+    _require_smooth(params)
+    tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    x0 = K.check_float("x0", x0)
+    v0 = K.check_float("v0", v0)
+    P = params.as_array()
+    pm, qm = modes(P)
+    h = params.period / spp
+    if seed is None:
+        Q = np.eye(2)
+    else:
+        Q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((2, 2)))
+        Q = np.ascontiguousarray(Q)
+    z = np.array([x0, v0])
+    navg = n * spp
+    logs = np.zeros((K.n_logs(navg, R), 2))
+    div = np.zeros(1)
+    K.tangent_run(z, Q, P, pm, qm, h, 1.0, 0.0, 0, tr + n, spp, R, tr, (tr + n) * spp, logs, div)
+    if not np.all(np.isfinite(z)):
+        K.warn_non_finite(z, "trajectories")
+    t_avg = navg * h
+    spectrum = logs.sum(axis=0) / t_avg
+    out: list = [spectrum]
+    if return_history:
+        steps = np.minimum((np.arange(logs.shape[0]) + 1) * R, navg)
+        out.append(np.cumsum(logs, axis=0) / (steps[:, None] * h))
+    if return_divergence:
+        out.append(float(div[0] / t_avg))
+    return spectrum if len(out) == 1 else tuple(out)

@@ -1,0 +1,125 @@
+"""Poincare (stroboscopic) sections and orbits, open or closed loop.
+
+The forced oscillator is periodic in time with period T = 2*pi/omega, so the natural Poincare
+map is stroboscopic: sample the state at ``t = phase/omega + kT``. A period-n orbit shows n
+points, a chaotic attractor a fractal set (the paper's Fig. 6b-c).
+
+Sampling: the trajectory is integrated on the fixed RK4 grid of ``steps_per_period`` steps per
+period (the same trajectory as :func:`analysis.lyapunov.max_lyapunov` computes); when
+``phase/omega`` is not on the grid the sample is one extra RK4 sub-step from the grid point just
+before it, which is not committed to the trajectory. Time starts at t0 = 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from dwo_env.params import OscillatorParams
+
+from . import _kernels as K
+from .policies import ControlSettings, as_policy
+
+__all__ = ["poincare_section", "orbit", "Orbit"]
+
+
+def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, periods: int, *,
+                     phase: float = 0.0, steps_per_period: int = 200, policy=None,
+                     control_steps_per_period: int = 20, u_max: float = 0.1,
+                     task: str = "suppress", task_options: dict | None = None,
+                     progress: bool | None = None, parallel: bool | None = None):
+    """Stroboscopic samples ``(x, v)`` at ``t = phase/omega + kT`` after a transient.
+
+    Parameters
+    ----------
+    params : OscillatorParams
+        Physical constants.
+    x0, v0 : float or array_like (n,)
+        Initial condition(s) at t0 = 0; arrays give one section per initial condition, batched.
+    transient_periods : int
+        Periods discarded (>= 0): the samples are those of ``k = transient_periods, ...,
+        transient_periods + periods - 1``.
+    periods : int
+        Number of samples per initial condition (>= 1).
+    phase : float
+        Forcing phase of the section, ``omega*t mod 2*pi`` in [0, 2*pi).
+    steps_per_period : int
+        RK4 steps per forcing period (default 200).
+    policy, control_steps_per_period, u_max, task, task_options
+        Closed loop, as :func:`analysis.lyapunov.max_lyapunov_batch` (zero-order hold as the env).
+    progress, parallel
+        As :func:`analysis.lyapunov.max_lyapunov_batch` (``parallel``: open loop only).
+
+    Returns
+    -------
+    x, v : ndarray
+        Shape ``(periods,)`` for a scalar initial condition, ``(periods, n)`` for arrays.
+    """
+    K.check_params(params)
+    tr, n, spp, _ = K.check_schedule(transient_periods, periods, steps_per_period)
+    xa, va, scalar = K.check_states(x0, v0)
+    nsec, frac = K.section_offset(phase, spp)
+    pol = as_policy(policy)
+    if pol is None:
+        lp = K.lane_params(params, n=xa.size)
+        run = K.run_open(lp, xa, va, transient=tr, periods=n, spp=spp, lyap=False, n_strobe=n,
+                         nsec=nsec, frac=frac, progress=progress, parallel=parallel,
+                         desc="poincare_section")
+    else:
+        control = ControlSettings.make(control_steps_per_period, u_max, task, task_options)
+        run = K.run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol,
+                           control=control, lyap=False, n_strobe=n, nsec=nsec, frac=frac,
+                           progress=progress, desc="poincare_section (closed loop)")
+    K.warn_non_finite(run.x + run.v, "trajectories")
+    if scalar:
+        return run.sx[:, 0].copy(), run.sv[:, 0].copy()
+    return run.sx, run.sv
+
+
+@dataclasses.dataclass
+class Orbit:
+    """A trajectory on the RK4 grid after the transient.
+
+    ``t, x, v`` (n_rec,): times and states; ``u`` (n_rec,): the force held over the step that
+    starts at ``t`` (0 open loop; the last entry repeats the last force); ``period``: T.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    period: float
+
+
+def orbit(params: OscillatorParams, x0: float, v0: float, transient_periods: int, periods: int, *,
+          steps_per_period: int = 200, every: int = 1, policy=None,
+          control_steps_per_period: int = 20, u_max: float = 0.1, task: str = "suppress",
+          task_options: dict | None = None) -> Orbit:
+    """The trajectory from ``(x0, v0)`` at t0 = 0 over ``periods`` periods after a transient.
+
+    The same RK4 trajectory as :func:`poincare_section` and :func:`analysis.lyapunov.max_lyapunov`
+    (bitwise), recorded at every ``every``-th grid point from ``t = transient_periods*T`` to
+    ``(transient_periods + periods)*T`` inclusive: phase portraits (Fig. 6b-c), or closed-loop
+    trajectories at the control instants (``every = steps_per_period/control_steps_per_period``)
+    to compare with the env. Parameters as :func:`poincare_section`.
+    """
+    K.check_params(params)
+    tr, n, spp, _ = K.check_schedule(transient_periods, periods, steps_per_period)
+    every = K.check_int("every", every, 1)
+    if np.ndim(x0) != 0 or np.ndim(v0) != 0:
+        raise ValueError("x0 and v0 must be scalars (one orbit)")
+    xa, va, _ = K.check_states(x0, v0)
+    pol = as_policy(policy)
+    m = control_steps_per_period
+    control = ControlSettings.make(m, u_max, task, task_options)
+    if pol is None and spp % control.control_steps_per_period:
+        control = dataclasses.replace(control, control_steps_per_period=1)
+    run = K.run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol, control=control,
+                       lyap=False, record=True, desc="orbit")
+    K.warn_non_finite(run.x + run.v, "trajectories")
+    h = float(run.h[0])
+    idx = np.arange(0, n * spp + 1, every)
+    t = (tr * spp + idx) * h
+    return Orbit(t=t, x=run.traj[0, idx, 0].copy(), v=run.traj[1, idx, 0].copy(),
+                 u=run.u_traj[idx, 0].copy(), period=params.period)

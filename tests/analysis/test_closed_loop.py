@@ -1,0 +1,193 @@
+"""Closed-loop diagnostics: the env's zero-order hold and observations, reproduced exactly."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import dwo_env  # noqa: F401  (registers DoubleWell-v0)
+from dwo_env import OscillatorParams
+from dwo_env.dynamics import modes, rk4_step
+from analysis.lyapunov import max_lyapunov, max_lyapunov_batch
+from analysis.poincare import orbit, poincare_section
+from analysis.policies import as_policy, from_callable, from_sb3, zero_policy
+
+PAPER = OscillatorParams()
+LINEAR = OscillatorParams(alpha=0.1, p=1.0, q=2.5, delta=1.0, gamma=0.0, mu=0.05, omega=1.1)
+
+
+def feedback(obs):
+    """A nonlinear feedback that uses the delayed state and saturates part of the time."""
+    o = np.asarray(obs, dtype=np.float64)
+    return (-3.0 * o[:, 1:2] + 2.0 * np.sin(3 * o[:, 0:1]) - 0.5 * (o[:, 0:1] - o[:, 4:5])).astype(np.float32)
+
+
+@pytest.mark.parametrize("task", ["suppress", "jump"])
+def test_zero_policy_equals_open_loop_exactly(task):
+    P = PAPER.replace(mu=0.24)
+    a = max_lyapunov(P, 0.45, 0.1, 20, 60, d0=1e-8)
+    b, info = max_lyapunov(P, 0.45, 0.1, 20, 60, d0=1e-8, policy=zero_policy, task=task,
+                           return_info=True)
+    assert a == b
+    assert info["u_rms"] == 0.0 and info["saturation"] == 0.0
+    x0 = np.linspace(-1, 1, 6)
+    bo = max_lyapunov_batch(P, x0, 0.1, 10, 30, d0=1e-8, seed=3)
+    bc = max_lyapunov_batch(P, x0, 0.1, 10, 30, d0=1e-8, seed=3, policy=zero_policy)
+    assert np.array_equal(bo.lam, bc.lam)
+    assert np.array_equal(bo.history, bc.history)
+    assert np.array_equal(bo.x_max, bc.x_max)
+
+
+def _env_rollout(mu, n_steps, policy, task="suppress", **kw):
+    env = gym.make("DoubleWell-v0", task=task, mu=mu, max_periods=1000, max_episode_steps=20000, **kw)
+    opts = {"x0": 0.45, "v0": 0.1}
+    if task == "jump":
+        opts["target_well"] = -1
+    obs, info = env.reset(options=opts)
+    xs, vs, us, obss = [info["x"]], [info["v"]], [], [obs]
+    for _ in range(n_steps):
+        obs, _, term, _, info = env.step(policy(obs[None])[0])
+        assert not term
+        xs.append(info["x"])
+        vs.append(info["v"])
+        us.append(info["u"])
+        obss.append(obs)
+    env.close()
+    return np.array(xs), np.array(vs), np.array(us), np.array(obss)
+
+
+@pytest.mark.parametrize("mu,periods", [(0.24, 5), (0.05, 60)])
+def test_closed_loop_trajectory_matches_the_env(mu, periods):
+    # chaotic: the phase conventions differ by rounding (~1e-15), amplified by chaos, so a
+    # short horizon; regular: a long one
+    pol = from_callable(feedback)
+    xs, vs, us, _ = _env_rollout(mu, periods * 20, pol)
+    o = orbit(PAPER.replace(mu=mu), 0.45, 0.1, 0, periods, every=10, policy=pol)
+    assert np.max(np.abs(o.x - xs)) < 1e-12
+    assert np.max(np.abs(o.v - vs)) < 1e-12
+    assert np.array_equal(o.u[:-1], us)
+    assert np.any(np.abs(us) == 0.1)  # the policy saturates: clipping is exercised
+
+
+def test_jump_task_observations_match_the_env():
+    seen = []
+
+    def pol(obs):
+        seen.append(np.array(obs, copy=True))
+        return feedback(np.column_stack([obs[:, :4], obs[:, :1]]))  # ignore the target column
+
+    P = PAPER.replace(mu=0.05)
+    opts = {"target_well": -1, "command_periods": 1.0}
+    _, _, _, env_obs = _env_rollout(0.05, 60, from_callable(lambda o: pol(o)), task="jump",
+                                    command_periods=1.0)
+    seen.clear()
+    orbit(P, 0.45, 0.1, 0, 3, policy=pol, task="jump", task_options=opts)
+    mine = np.concatenate(seen)
+    assert mine.dtype == np.float32 and mine.shape == (60, 5)
+    assert np.array_equal(mine[:, 4], env_obs[:60, 4])  # the target flips every period
+    assert set(np.unique(mine[:, 4])) == {-1.0, 1.0}
+    assert np.max(np.abs(mine[:, :4] - env_obs[:60, :4])) < 1e-6
+
+
+def _zoh_exponent(P, gain, u_max=0.1, m=20, nsub=10):
+    """Exact closed-loop exponent of a = -gain*v for the linear oscillator under ZOH + RK4."""
+    A0 = P.as_array()
+    A0[5] = 0.0
+    pm, qm = modes(A0)
+    h = P.period / (m * nsub)
+
+    def step(z, u):
+        x, v = z
+        for _ in range(nsub):
+            x, v = rk4_step(0.0, x, v, u, h, A0, pm, qm)
+        return np.array([x, v])
+
+    A = np.column_stack([step(np.array([1.0, 0.0]), 0.0), step(np.array([0.0, 1.0]), 0.0)])
+    B = step(np.zeros(2), 1.0)
+    M = A - u_max * gain * np.outer(B, [0.0, 1.0])
+    return np.log(np.max(np.abs(np.linalg.eigvals(M)))) * m / P.period
+
+
+def test_linear_feedback_exponent_and_the_float32_d0_default():
+    gain = 3.0
+    pol = from_callable(lambda o: (-gain * o[:, 1:2]).astype(np.float32))
+    exact = _zoh_exponent(LINEAR, gain)
+    assert exact == pytest.approx(-(0.1 + 0.1 * gain) / 2, abs=0.01)  # ~ -(alpha + K u_max)/2
+    lam = max_lyapunov(LINEAR, 0.3, 0.0, 20, 300, policy=pol)  # default d0 = 1e-4
+    assert abs(lam - exact) < 1e-4
+    # why the default is not 1e-8: float32 observations cannot resolve the perturbation
+    lam_tiny = max_lyapunov(LINEAR, 0.3, 0.0, 20, 300, policy=pol, d0=1e-8)
+    assert abs(lam_tiny - exact) > 1e-3
+
+
+def test_rms_force_and_saturation():
+    P = PAPER.replace(mu=0.24)
+    bang = from_callable(lambda o: np.where(o[:, 1:2] > 0, -2.0, 2.0).astype(np.float32))
+    b = max_lyapunov_batch(P, [0.45, -0.3], 0.1, 5, 20, policy=bang)
+    assert np.allclose(b.u_rms, 0.1) and np.allclose(b.u_abs_max, 0.1)
+    assert np.all(b.saturation == 1.0) and np.all(b.clipped == 1.0) and np.all(b.saturated)
+    half = from_callable(lambda o: np.full((o.shape[0], 1), 0.5, np.float32))
+    lam, info = max_lyapunov(P, 0.45, 0.1, 5, 20, policy=half, u_max=0.2, return_info=True)
+    assert info["u_rms"] == pytest.approx(0.1) and info["saturation"] == 0.0 and not info["saturated"]
+
+
+def test_policy_called_once_per_control_step_with_all_rows():
+    calls = []
+
+    def pol(obs):
+        calls.append(obs.shape)
+        return np.zeros((obs.shape[0], 1), np.float32)
+
+    max_lyapunov_batch(PAPER, np.zeros(32), 0.1, 1, 2, policy=pol)
+    assert len(calls) == 3 * 20 and set(calls) == {(64, 6)}
+
+
+class _FakeModel:
+    """Duck-typed SB3 model: predict(obs, deterministic) -> (actions, state)."""
+
+    def __init__(self):
+        self.kw = []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        self.kw.append(deterministic)
+        return feedback(obs), None
+
+
+def test_sb3_adapter_and_as_policy():
+    m = _FakeModel()
+    a = max_lyapunov(PAPER.replace(mu=0.05), 0.45, 0.1, 2, 4, policy=from_sb3(m))
+    b = max_lyapunov(PAPER.replace(mu=0.05), 0.45, 0.1, 2, 4, policy=m)  # as_policy picks predict
+    assert a == b and all(m.kw)
+    assert as_policy(None) is None
+    with pytest.raises(ValueError, match="policy"):
+        as_policy(42)
+
+
+def test_real_sb3_model():
+    sb3 = pytest.importorskip("stable_baselines3")
+    env = gym.make("DoubleWell-v0", mu=0.24)
+    model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0, device="cpu")
+    b = max_lyapunov_batch(PAPER.replace(mu=0.24), np.linspace(-1, 1, 4), 0.1, 2, 5,
+                           policy=from_sb3(model))
+    assert b.lam.shape == (4,) and np.all(np.isfinite(b.lam)) and b.closed_loop
+    xs, _ = poincare_section(PAPER.replace(mu=0.24), 0.45, 0.1, 1, 3, policy=model)
+    assert xs.shape == (3,)
+    env.close()
+
+
+@pytest.mark.parametrize("bad,match", [
+    (lambda o: np.zeros((o.shape[0], 2)), "shape"),
+    (lambda o: np.full((o.shape[0], 1), np.nan), "non-finite"),
+])
+def test_bad_policy_output(bad, match):
+    with pytest.raises(ValueError, match=match):
+        max_lyapunov(PAPER, 0.45, 0.1, 1, 1, policy=bad)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"steps_per_period": 210}, "steps_per_period"), ({"u_max": -1.0}, "u_max"),
+    ({"task": "dance"}, "task"), ({"control_steps_per_period": 0}, "control_steps_per_period"),
+    ({"task_options": {"target_well": 2}}, "target_well"), ({"task_options": {"foo": 1}}, "foo"),
+])
+def test_bad_closed_loop_settings(kw, match):
+    with pytest.raises(ValueError, match=match):
+        max_lyapunov(PAPER, 0.45, 0.1, 1, 1, policy=zero_policy, **kw)
