@@ -1,6 +1,14 @@
-"""The main job of ``make demo``: simulate the paper's case and draw its phase portrait and Poincare map.
+"""The main job of ``make demo``.
 
     python -m agents.demo --out demo_out
+
+1. Simulates the paper's case (alpha=0.1, p=0.5, q=2.5, delta=-2, gamma=q, omega=1.1) at the
+   regular point mu = 0.05 and the chaotic point mu = 0.24 and draws the phase portraits with
+   their Poincare sections (``phase_portrait_poincare.png``).
+2. Loads the pretrained ``suppress`` agent and evaluates it at mu = 0.24 against the uncontrolled
+   system and two baselines (Melnikov cancellation, Pyragas delayed feedback): 32 initial
+   conditions, 500 forcing periods, closed-loop Lyapunov exponents and the 0-1 test. Prints the
+   table and writes ``evaluation.txt`` and ``comparison.png``.
 """
 
 from __future__ import annotations
@@ -10,18 +18,11 @@ import os
 import time
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
-    ap.add_argument("--periods", type=int, default=1000, help="forcing periods to simulate")
-    args = ap.parse_args(argv)
-    os.makedirs(args.out, exist_ok=True)
-
+def phase_portraits(out: str, periods: int = 1000):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     from dwo_env import OscillatorParams, simulate
 
@@ -31,7 +32,7 @@ def main(argv=None):
         P = OscillatorParams(mu=mu)
         T = P.period
         t0 = time.perf_counter()
-        t, x, v = simulate(P, 0.45, 0.1, t_end=args.periods * T, dt=T / steps)
+        t, x, v = simulate(P, 0.45, 0.1, t_end=periods * T, dt=T / steps)
         wall = time.perf_counter() - t0
         keep = t > 100 * T  # drop the transient
         ax.plot(x[keep], v[keep], "-", lw=0.15, color="0.7", label="phase portrait")
@@ -42,9 +43,58 @@ def main(argv=None):
         print(f"mu = {mu}: {len(t) - 1} RK4 steps in {wall:.3f} s; "
               f"{len(x[ps])} Poincare points, x in [{x[keep].min():.3f}, {x[keep].max():.3f}]")
     fig.tight_layout()
-    path = os.path.join(args.out, "phase_portrait_poincare.png")
+    path = os.path.join(out, "phase_portrait_poincare.png")
     fig.savefig(path, dpi=120)
+    plt.close(fig)
     print(f"wrote {path}")
+
+
+def agent_comparison(out: str, n: int = 32, periods: float = 500, seed: int = 1000):
+    from . import controllers as C
+    from . import pretrained
+    from .evaluate import evaluate, format_table
+    from .plots import plot_comparison
+
+    kw = {k: v for k, v in pretrained.env_kwargs("suppress").items() if k != "task"}
+    model = pretrained.load("suppress")
+    from dwo_env.env import make_settings
+
+    P = make_settings(task="suppress", **kw).params
+    u_max = kw.get("u_max", 0.1)
+    card = pretrained.card("suppress")
+    pyr = card.get("baselines", {}).get("pyragas", {"K": 0.05, "Kv": 0.1})
+    entries = [
+        ("agent (pretrained PPO)", model, kw),
+        ("uncontrolled", C.ZeroControl(u_max), kw),
+        ("Melnikov cancellation", C.MelnikovCancellation(P, max(u_max, P.mu)), dict(kw, u_max=max(u_max, P.mu))),
+        (f"Pyragas K={pyr['K']} Kv={pyr['Kv']}", C.DelayedFeedback(u_max, pyr["K"], pyr["Kv"]), kw),
+    ]
+    results = []
+    for name, pol, ekw in entries:
+        t0 = time.perf_counter()
+        results.append(evaluate(pol, "suppress", env_kwargs=ekw, name=name, n=n, periods=periods, seed=seed))
+        print(f"  evaluated {name} in {time.perf_counter() - t0:.1f} s")
+    table = format_table(results)
+    print(f"\nsuppress at mu = {P.mu}: {n} initial conditions, {periods:g} forcing periods "
+          f"(mean [95% CI]; 'regular' = lambda1 < 0 and K < 0.1)")
+    print(table)
+    with open(os.path.join(out, "evaluation.txt"), "w") as f:
+        f.write(table + "\n")
+    path = plot_comparison(results, os.path.join(out, "comparison.png"))
+    print(f"wrote {out}/evaluation.txt and {path}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
+    ap.add_argument("--periods", type=int, default=1000, help="forcing periods for the phase portraits")
+    ap.add_argument("--n", type=int, default=32, help="initial conditions for the evaluation")
+    args = ap.parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    t0 = time.perf_counter()
+    phase_portraits(args.out, args.periods)
+    agent_comparison(args.out, n=args.n)
+    print(f"demo done in {time.perf_counter() - t0:.0f} s")
 
 
 if __name__ == "__main__":

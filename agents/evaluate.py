@@ -174,6 +174,11 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
     kw = dict(env_kwargs or {})
     kw["task"] = task
     st = make_settings(**kw)
+    if not (isinstance(transient, (int, np.integer)) and transient >= 0):
+        raise ValueError(f"transient={transient!r}: allowed an integer >= 0")
+    if periods - transient < 50:
+        raise ValueError(f"periods={periods!r}, transient={transient!r}: the 0-1 test needs "
+                         "periods - transient >= 50 stroboscopic samples")
     P = st.params
     pol = as_policy(policy)
     if hasattr(policy, "reset_stats"):

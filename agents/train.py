@@ -85,7 +85,8 @@ def _versions() -> dict:
 def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps: int | None = None,
           env_kwargs: dict | None = None, hyperparams: dict | None = None, out: str = "runs",
           name: str | None = None, tensorboard: bool = False, progress_bar: bool = True,
-          torch_threads: int = 1, command: str | None = None, callback=None) -> Path:
+          torch_threads: int = 1, command: str | None = None, callback=None,
+          init_model: str | os.PathLike | None = None) -> Path:
     """Train one agent; returns its run folder (see the module docstring for its contents).
 
     Parameters
@@ -102,6 +103,9 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
         Updates the config (e.g. ``{"learning_rate": 1e-4}``).
     callback : SB3 callback, optional
         Passed to ``model.learn``.
+    init_model : path, optional
+        Start from this saved model's weights (fine-tuning, e.g. a curriculum over effort
+        weights or ``u_max``); recorded in the config.
     torch_threads : int
         ``torch.set_num_threads``; 1 by default (default threading made PPO ~20x slower on the
         shared 2-core machine).
@@ -125,6 +129,12 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
     run.mkdir(parents=True, exist_ok=True)
     venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed, **hp["env_kwargs"]))
     model = make_model(algo, hp, venv, seed, str(run / "tb") if tensorboard else None)
+    if init_model is not None:
+        import stable_baselines3 as sb3
+
+        cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+        model.set_parameters(cls.load(init_model, device="cpu").get_parameters())
+        hp["init_model"] = str(init_model)
     model.set_logger(configure(str(run), ["csv"] + (["tensorboard"] if tensorboard else [])))
     import yaml
 

@@ -28,9 +28,9 @@ def test_short_ppo_run_saves_everything_and_reloads_identically(tmp_path):
     model = sb3.PPO.load(run / "model.zip", device="cpu")
     kw = load_hyperparams("ppo", "suppress")["env_kwargs"]
     kw.pop("task")
-    r1 = evaluate(model, "suppress", env_kwargs=kw, n=4, periods=30, transient=10)
+    r1 = evaluate(model, "suppress", env_kwargs=kw, n=4, periods=70, transient=10)
     model2 = sb3.PPO.load(run / "model.zip", device="cpu")
-    r2 = evaluate(model2, "suppress", env_kwargs=kw, n=4, periods=30, transient=10)
+    r2 = evaluate(model2, "suppress", env_kwargs=kw, n=4, periods=70, transient=10)
     for key in ("return", "u_rms", "lambda1", "K"):
         np.testing.assert_array_equal(r1.per_ic[key], r2.per_ic[key])
 
