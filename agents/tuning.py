@@ -32,10 +32,12 @@ def pick_best(rows, min_success: float = 0.95):
     return max(rows, key=lambda r: (r["regular"], -r["u_rms_median"]))
 
 
-def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.05, 0.1, 0.2), Kvs=(0.0, 0.05, 0.1, 0.2), *,
+def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.035, 0.05, 0.075, 0.1, 0.2),
+                          Kvs=(0.0, 0.05, 0.1, 0.15, 0.2, 0.3), *,
                           n: int = 32, periods: float = 500, seed: int = 0, min_success: float = 0.95,
                           progress: bool = True):
-    """Sweep Pyragas gains; returns ``(best_row, rows)`` (rows: dicts with K, Kv and the metrics)."""
+    """Sweep Pyragas gains; returns ``(best_row, rows)`` (rows: the metrics plus ``gain_K``,
+    ``gain_Kv``; ``K`` in the metrics is the 0-1 test)."""
     u_max = float(env_kwargs.get("u_max", 0.1))
     rows = []
     grid = list(itertools.product(Ks, Kvs))
@@ -47,7 +49,7 @@ def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.05, 0.1, 0.2), Kvs=(0.0,
     for K, Kv in it:
         res = evaluate(C.DelayedFeedback(u_max, K, Kv), "suppress", env_kwargs=env_kwargs,
                        name=f"Pyragas K={K} Kv={Kv}", n=n, periods=periods, seed=seed)
-        rows.append({"K": K, "Kv": Kv, **res.metrics})
+        rows.append({**res.metrics, "gain_K": K, "gain_Kv": Kv})
     return pick_best(rows, min_success), rows
 
 
@@ -62,7 +64,7 @@ def tune_cancellation_margin(env_kwargs: dict, margins=(-0.3, -0.2, -0.1, 0.0, 0
         ctrl = C.MelnikovCancellation(st.params, st.u_max, margin=m)
         res = evaluate(ctrl, "suppress", env_kwargs=env_kwargs, name=f"cancellation margin={m}", n=n,
                        periods=periods, seed=seed)
-        rows.append({"margin": m, **res.metrics})
+        rows.append({**res.metrics, "margin": m})
     return pick_best(rows, min_success), rows
 
 
@@ -78,9 +80,9 @@ def main(argv=None):
     best, rows = tune_delayed_feedback(kw, n=args.n, periods=args.periods, seed=args.seed)
     print(f"{'K':>6} {'Kv':>6} {'regular':>8} {'u_rms_med':>10} {'u_rms':>8} {'sat':>6}")
     for r in rows:
-        print(f"{r['K']:6.3f} {r['Kv']:6.3f} {r['regular']:8.3f} {r['u_rms_median']:10.5f} {r['u_rms']:8.5f} "
+        print(f"{r['gain_K']:6.3f} {r['gain_Kv']:6.3f} {r['regular']:8.3f} {r['u_rms_median']:10.5f} {r['u_rms']:8.5f} "
               f"{r['saturation']:6.3f}")
-    print(f"best: K={best['K']} Kv={best['Kv']} regular={best['regular']:.3f} "
+    print(f"best: K={best['gain_K']} Kv={best['gain_Kv']} regular={best['regular']:.3f} "
           f"median RMS={best['u_rms_median']:.5f}")
 
 

@@ -52,7 +52,7 @@ def main(argv=None):
         def _on_step(self):
             if self.num_timesteps >= self.next:
                 self.next += every
-                r = evaluate(self.model, args.task, env_kwargs=base_kw, n=16, periods=50, transient=10,
+                r = evaluate(self.model, args.task, env_kwargs=base_kw, n=16, periods=60, transient=10,
                              lyapunov=False, seed=10_000)
                 key = "met" if args.task == "jump" else "return"
                 self.store.append((self.num_timesteps, r.metrics["return"], r.metrics.get(key, np.nan)))
@@ -79,7 +79,7 @@ def main(argv=None):
         summary[f"shaping={shaping}"] = {"final_return_mean": float(R[:, -1].mean()),
                                          "final_return_per_seed": R[:, -1].tolist(),
                                          "auc_mean": float(R.mean())}
-    ax.set(xlabel="timesteps", ylabel="unshaped task return (16 ICs, 50 periods)",
+    ax.set(xlabel="timesteps", ylabel="unshaped task return (16 ICs, 60 periods)",
            title=f"PPO on {args.task}: Melnikov shaping ablation")
     ax.legend()
     fig.tight_layout()

@@ -1,12 +1,14 @@
 # rl-zoo3 style: keyed by env id; env_kwargs map 1:1 to DoubleWell-v0's arguments.
+# suppress: chaotic open loop at mu = 0.24; effort_weight 3 and gamma 0.995 found by a small
+# search (effort 0.5: RMS 0.012; 3: 0.0072 at gamma 0.99, 0.0065 at 0.995; 10: no regularization)
 DoubleWell-v0:
   n_envs: 16
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 4e6
   policy: 'MlpPolicy'
   n_steps: 512
   batch_size: 512
   gae_lambda: 0.95
-  gamma: 0.99
+  gamma: 0.995
   n_epochs: 10
   ent_coef: 0.0
   learning_rate: !!float 3e-4
@@ -18,7 +20,10 @@ DoubleWell-v0:
     mu: 0.24
     u_max: 0.1
     max_periods: 50
+    effort_weight: 3.0
 
+# jump: without shaping PPO finds only the trap of leaning on the barrier; the energy-based
+# Melnikov shaping (weight 5) and state-dependent exploration (gSDE) find the energy pump
 DoubleWell-v0-jump:
   n_envs: 16
   n_timesteps: !!float 2e6
@@ -31,6 +36,8 @@ DoubleWell-v0-jump:
   ent_coef: 0.0
   learning_rate: !!float 3e-4
   clip_range: 0.2
+  use_sde: True
+  sde_sample_freq: 4
   policy_kwargs: "dict(log_std_init=-0.5, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   env_kwargs:
     task: jump
@@ -38,3 +45,5 @@ DoubleWell-v0-jump:
     u_max: 0.1
     max_periods: 50
     command_periods: 10
+    shaping: true
+    shaping_weight: 5.0

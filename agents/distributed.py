@@ -1,0 +1,136 @@
+"""Multi-seed training and evaluation on a Dask cluster (or sequentially here).
+
+    from distributed import Client
+    from agents.distributed import train_many, evaluate_many
+    client = Client("tcp://scheduler:8786")                # or a LocalCluster's client
+    runs = train_many([{"algo": "ppo", "task": "suppress", "seed": s} for s in range(8)], client)
+    results = evaluate_many([{"policy": r, "task": "suppress"} for r in runs], client)
+
+The engine is :func:`analysis.sweep.run_tasks`, the one the chaos maps use: one task per run,
+results streamed back as they finish; a worker lost mid-run makes the scheduler rerun its task.
+Without a client the runs are done one after the other in this process. Run folders are written
+by the workers, so ``out`` must be a path every worker sees (a shared file system; on a
+LocalCluster any local path). torch runs single-threaded in each task (``train``'s default), so
+give each worker one thread per core.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from analysis.sweep import connect, run_tasks
+
+__all__ = ["train_many", "evaluate_many", "load_run"]
+
+
+def _train_one(config: dict) -> Path:
+    from .train import train
+
+    cfg = dict(config)
+    cfg.setdefault("progress_bar", False)
+    return Path(train(**cfg))
+
+
+def train_many(configs, client=None, *, retries: int | None = None) -> list[Path]:
+    """Train one agent per config (``agents.train.train(**config)``); returns the run folders.
+
+    Parameters
+    ----------
+    configs : sequence of dict
+        Keyword arguments of :func:`agents.train.train` (``algo``, ``task``, ``seed``,
+        ``timesteps``, ``hyperparams``, ``env_kwargs``, ``out``, ``name``, ...);
+        ``progress_bar`` defaults to False here.
+    client : distributed.Client or str, optional
+        Dask client or scheduler address: one task per run. None: sequentially here.
+    retries : int, optional
+        Dask: reruns of a run that raised.
+
+    Returns
+    -------
+    list of Path
+        The run folders, in the order of ``configs``.
+    """
+    configs = [dict(c) for c in configs]
+    for i, c in enumerate(configs):
+        if "callback" in c and client is not None:
+            raise ValueError(f"configs[{i}] has a callback: callbacks run in the worker, pass none "
+                             "on Dask")
+    cl, owned = connect(client)
+    try:
+        return run_tasks(_train_one, [(c,) for c in configs], cl, name="train", retries=retries)
+    finally:
+        if owned:
+            cl.close()
+
+
+def load_run(run) -> tuple:
+    """``(model, env_kwargs, name)`` of a run folder written by :func:`agents.train.train`."""
+    import yaml
+    import stable_baselines3 as sb3
+
+    run = Path(run)
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[cfg["algo"]]
+    kw = {k: v for k, v in dict(cfg.get("env_kwargs") or {}).items() if k != "task"}
+    return cls.load(run / "model.zip", device="cpu"), kw, run.name
+
+
+def _resolve(job: dict):
+    """The evaluate() arguments of a job, with its policy built (in the worker)."""
+    job = dict(job)
+    if "policy" not in job:
+        raise ValueError(f"job {job!r} has no 'policy'")
+    spec = job.pop("policy")
+    task = job.get("task", "suppress")
+    kw = dict(job.get("env_kwargs") or {})
+    if isinstance(spec, (str, os.PathLike)) and Path(spec).is_dir():
+        model, run_kw, name = load_run(spec)
+        job.setdefault("env_kwargs", run_kw)
+        job.setdefault("name", name)
+        return model, job
+    if isinstance(spec, str):
+        from .cli import build_policies
+
+        ((label, pol, pkw),) = build_policies([spec], task, kw)
+        job["env_kwargs"] = {k: v for k, v in pkw.items() if k != "task"}
+        job.setdefault("name", label)
+        return pol, job
+    return spec, job
+
+
+def _evaluate_one(job: dict):
+    from .evaluate import evaluate
+
+    policy, kwargs = _resolve(job)
+    return evaluate(policy, **kwargs)
+
+
+def evaluate_many(jobs, client=None, *, retries: int | None = None) -> list:
+    """Evaluate one policy per job (``agents.evaluate.evaluate``); returns the EvalResults.
+
+    Parameters
+    ----------
+    jobs : sequence of dict
+        Keyword arguments of :func:`agents.evaluate.evaluate` plus ``policy``: a run folder
+        (its model, and its ``env_kwargs`` unless the job gives them), a policy name of
+        ``dwo evaluate`` (``"zero"``, ``"cancellation"``, ``"pyragas"``, ``"pretrained"``,
+        ``"run:DIR"``, ...), or a picklable policy object.
+    client : distributed.Client or str, optional
+        Dask client or scheduler address: one task per job. None: sequentially here.
+
+    Returns
+    -------
+    list of agents.evaluate.EvalResult
+        In the order of ``jobs`` (``format_table`` prints them side by side).
+    """
+    jobs = [dict(j) for j in jobs]
+    for i, j in enumerate(jobs):
+        if "policy" not in j:
+            raise ValueError(f"jobs[{i}] has no 'policy'")
+    cl, owned = connect(client)
+    try:
+        return run_tasks(_evaluate_one, [(j,) for j in jobs], cl, name="evaluate", retries=retries)
+    finally:
+        if owned:
+            cl.close()
