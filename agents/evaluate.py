@@ -22,7 +22,8 @@ row of metrics with 95% confidence intervals:
 * jump: ``met``: fraction of switch commands met, i.e. the commanded well reached (sgn x = target
   and H < 0) within ``within_periods`` forcing periods and held until the next command (commands
   that find the state already in the commanded well are not counted);
-  ``switch_time``: median time (forcing periods) to reach it, over the met commands.
+  ``switch_time``: median time (forcing periods) to reach it, over the met commands;
+  ``switch_effort``: median ``int u^2 dt`` from the command to the capture.
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ class EvalResult:
 
 
 def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
-                  within_periods: float) -> dict:
+                  within_periods: float, u=None, dt: float | None = None) -> dict:
     """Commands met within ``within_periods`` periods and held, from recorded trajectories.
 
     ``x, energy, target`` have shape (steps + 1, n) (one row per control step, the initial state
@@ -88,6 +89,8 @@ def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
     commanded well (sgn x = target and H < 0) from some step within ``within_periods`` periods of
     the command's start until the command's end. Only switch commands count (the state is not in
     the commanded well when the command starts); the others are reported as ``n_trivial``.
+    With ``u`` (shape (steps, n), the force of each step) and ``dt``, ``switch_efforts`` holds
+    ``int u^2 dt`` from the command's start to the capture, per met command.
     """
     n_steps = x.shape[0] - 1
     captured = energy < 0
@@ -111,8 +114,10 @@ def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
             if 0 <= first[i] < limit:
                 met += 1
                 times.append((first[i] + 1) / steps_per_period)
+                if u is not None:
+                    efforts.append(float(np.sum(u[start:start + first[i] + 1, i] ** 2) * dt))
     return {"commands": total, "met": met, "n_trivial": trivial,
-            "switch_times": np.array(times)}
+            "switch_times": np.array(times), "switch_efforts": np.array(efforts)}
 
 
 def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, name: str = "policy",
@@ -216,12 +221,13 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
         m["regular"] = float(ok.mean())
         m["regular_lo"], m["regular_hi"] = wilson_interval(int(ok.sum()), n)
     else:
-        cs = command_stats(x, E, rec["target"], cps, st.command_steps, within_periods)
+        cs = command_stats(x, E, rec["target"], cps, st.command_steps, within_periods, u=u, dt=st.dt)
         k, tot = cs["met"], cs["commands"]
         m["met"] = k / tot if tot else math.nan
         m["met_lo"], m["met_hi"] = wilson_interval(k, tot)
         m["commands"] = tot
         m["switch_time"] = float(np.median(cs["switch_times"])) if k else math.nan
+        m["switch_effort"] = float(np.median(cs["switch_efforts"])) if k else math.nan
     traces = {key: rec[key][:, :keep_traces] for key in ("t", "x", "v", "u")}
     return EvalResult(name=name, task=task, n=n, periods=periods, metrics=m, per_ic=per, traces=traces)
 
@@ -232,7 +238,7 @@ def format_table(results: list[EvalResult]) -> str:
         return ""
     task = results[0].task
     cols = ["return", "u_rms", "u_rms_median", "u_peak", "saturation", "K", "in_target"]
-    cols += ["lambda1", "regular"] if task == "suppress" else ["met", "switch_time"]
+    cols += ["lambda1", "regular"] if task == "suppress" else ["met", "switch_time", "switch_effort"]
     head = ["policy"] + cols
     rows = []
     for r in results:

@@ -22,8 +22,8 @@ DoubleWell-v0:
     max_periods: 50
     effort_weight: 3.0
 
-# jump: without shaping PPO finds only the trap of leaning on the barrier; the energy-based
-# Melnikov shaping (weight 5) and state-dependent exploration (gSDE) find the energy pump
+# jump: without gSDE PPO finds only the trap of leaning on the barrier; state-dependent
+# exploration (gSDE) with the energy-based Melnikov shaping (weight 5) finds the energy pump
 DoubleWell-v0-jump:
   n_envs: 16
   n_timesteps: !!float 2e6
@@ -38,7 +38,9 @@ DoubleWell-v0-jump:
   clip_range: 0.2
   use_sde: True
   sde_sample_freq: 4
-  policy_kwargs: "dict(log_std_init=-0.5, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  # squashed (tanh) actions: with plain clipping the effort penalty gives no gradient once the
+  # mean leaves [-1, 1] and PPO keeps a chattering bang-bang hold
+  policy_kwargs: "dict(log_std_init=-0.5, squash_output=True, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   env_kwargs:
     task: jump
     mu: 0.05

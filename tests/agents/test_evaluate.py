@@ -1,0 +1,83 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from agents import controllers as C
+from agents.evaluate import command_stats, evaluate, wilson_interval
+from dwo_env import OscillatorParams
+
+
+def test_zero_policy_evaluation_equals_open_loop_diagnostics():
+    from analysis.lyapunov import max_lyapunov_batch
+    from analysis.zero_one import zero_one_test
+
+    kw = {"mu": 0.24}
+    res = evaluate(C.ZeroControl(0.1), "suppress", env_kwargs=kw, n=4, periods=80, transient=20, seed=7)
+    P = OscillatorParams(mu=0.24)
+    venv = gym.make_vec("DoubleWell-v0", num_envs=4, vectorization_mode="vector_entry_point", **kw)
+    _, info = venv.reset(seed=7)
+    # open loop: same initial conditions, same seed for the perturbation directions, same d0
+    lb = max_lyapunov_batch(P, info["x"], info["v"], 20, 60, policy=C.ZeroControl(0.1), seed=7)
+    np.testing.assert_array_equal(res.per_ic["lambda1"], lb.lam)
+    lb_open = max_lyapunov_batch(P, info["x"], info["v"], 20, 60, seed=7, d0=lb.d0)
+    np.testing.assert_allclose(res.per_ic["lambda1"], lb_open.lam, rtol=0, atol=1e-12)
+    from dwo_env import simulate
+
+    t, x, v = simulate(P, info["x"][0], info["v"][0], 80 * P.period, P.period / 200)
+    K = zero_one_test(x[20 * 200::200], seed=7, tol=1e-6)
+    # the env advances the forcing phase by rotation, simulate() by cos(omega t): a 1e-15
+    # difference that chaos amplifies over 80 periods, so K agrees statistically, not bitwise
+    assert K > 0.9 and res.per_ic["K"][0] == pytest.approx(K, abs=0.03)
+    assert res.metrics["u_rms"] == 0.0 and res.metrics["regular"] == 0.0
+
+
+def test_command_stats_counts_switches():
+    spp, cmd = 4, 8
+    steps = 16
+    # env 0 switches 2 steps after each command, env 1 never moves (stays in the +1 well)
+    target = np.array([[1] * 8 + [-1] * 9, [-1] * 8 + [1] * 9]).T.astype(float)
+    x = np.ones((steps + 1, 2))
+    x[:, 0] = -1.0
+    x[2:9, 0] = 1.0
+    x[9:10, 0] = 1.0
+    x[10:, 0] = -1.0
+    E = -np.ones_like(x)
+    cs = command_stats(x, E, target, spp, cmd, within_periods=1.0, u=np.ones((steps, 2)), dt=0.5)
+    # env 0: both commands are switches, met after 2 steps (0.5 periods); env 1: first is a
+    # switch never met, second is trivial
+    assert cs["commands"] == 3 and cs["met"] == 2 and cs["n_trivial"] == 1
+    np.testing.assert_allclose(cs["switch_times"], [0.5, 0.5])
+    np.testing.assert_allclose(cs["switch_efforts"], [1.0, 1.0])
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(32, 32)
+    assert hi == 1.0 and 0.85 < lo < 0.9
+    assert all(np.isnan(wilson_interval(0, 0)))
+    lo, hi = wilson_interval(16, 32)
+    assert lo < 0.5 < hi and hi - lo < 0.4
+
+
+def test_evaluate_bad_input():
+    with pytest.raises(ValueError, match="periods"):
+        evaluate(C.ZeroControl(0.1), "suppress", periods=40, transient=10, n=2)
+    with pytest.raises(ValueError, match="task"):
+        evaluate(C.ZeroControl(0.1), "hover", n=2)
+
+
+def test_pretrained_agents_load_with_their_kwargs():
+    from agents import pretrained
+
+    assert set(pretrained.available()) >= {"suppress", "jump"}
+    for task in ("suppress", "jump"):
+        model = pretrained.load(task)
+        kw = pretrained.env_kwargs(task)
+        env = gym.make("DoubleWell-v0", **kw)
+        obs, info = env.reset(seed=0)
+        a, _ = model.predict(obs, deterministic=True)
+        assert env.action_space.contains(a.astype(np.float32))
+        _, _, _, _, info = env.step(a)
+        if task == "jump":
+            assert info["target_well"] in (-1, 1) and info["well"] in (-1, 0, 1)
+    with pytest.raises(ValueError, match="no pretrained"):
+        pretrained.card("hover")
