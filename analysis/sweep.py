@@ -1,0 +1,885 @@
+"""Chaos maps over one or two OscillatorParams fields, on this machine or on a Dask cluster.
+
+    ds = chaos_map(P, {"mu": np.linspace(0, 0.5, 80), "omega": np.linspace(0.4, 2.0, 80)})
+    ds = chaos_map(P, axes, client="tcp://scheduler:8786", store="maps/mu_omega.zarr")
+    plot_map(ds, "lyapunov")           # with the Melnikov curve mu_c(omega) over it
+
+Every grid point is one lane of the diagnostics' numba kernels (:mod:`analysis._kernels`): the
+point's parameters are per-lane constants, every point restarts from the same initial condition
+``(x0, v0)`` at t0 = 0 (the paper's convention, as :func:`analysis.bifurcation.lyapunov_sweep`),
+and one pass integrates the reference and its companion (Benettin/Wolf lambda_1) and records
+the stroboscopic section ``t = kT`` of the ``periods`` averaged periods.
+
+Engine
+------
+The grid (C order over the axes, first axis slowest) is cut into blocks of ``block_size``
+consecutive points; a block is one call of the lanes kernel over all its lanes (no Python per
+point or per step) followed by one batched 0-1 test kernel. Blocks are the unit of work:
+
+* local (``client=None``): blocks run one after the other, each kernel numba-parallel over
+  sub-blocks of lanes (``prange``), with a tqdm bar over the points;
+* Dask (``client=`` a ``distributed.Client`` or a scheduler address): each block is one task
+  (the same function, serial numba by default: one core per task, so run one thread per core),
+  results stream back with ``as_completed`` and are written as they arrive.
+
+Lanes do not interact, the power modes (sqrt/integer fast paths) are chosen from the whole axes
+and a point's forcing phase is its own whenever omega is an axis, so a point's numbers do not
+depend on its block, on the block size or on the backend: local and Dask maps are bitwise equal.
+
+Store and resume
+----------------
+With ``store=path`` (zarr v3 directory) every finished block is written at once: one chunk per
+block of each measure (flat arrays over the points), then the block's flag in a ``done`` mask.
+zarr's local store writes chunks atomically (temporary file + rename), so an interruption
+(Ctrl-C, a crash, ``max_blocks``) loses at most the blocks in flight; calling ``chaos_map``
+again with the same arguments skips the blocks already done. The store's attributes hold the
+map's settings; a store made with other settings is refused (``overwrite=True`` starts afresh).
+:func:`load_map` reads a store (complete or not) into the same Dataset.
+
+A Dask worker that dies mid-map loses only the tasks it was running (and results not yet fetched):
+the scheduler reruns them elsewhere (``distributed.scheduler.allowed-failures`` times, default 3).
+
+Measures (definitions)
+----------------------
+``lyapunov``
+    lambda_1 per unit time, two-trajectory renormalisation every ``renorm_every`` RK4 steps
+    (default one period) over the ``periods`` averaged periods (as
+    :func:`analysis.lyapunov.max_lyapunov`, same numbers point by point).
+``lyapunov_stderr``
+    Its batch-means standard error (10 blocks; NaN below 20 renormalisations).
+``zero_one``
+    K of the 0-1 test (:func:`analysis.zero_one.zero_one_test`, correlation method, ``n_c``
+    frequencies from ``seed``) on the stroboscopic series x(kT) of the averaged periods (needs
+    ``periods >= 50``). Computed by a batched kernel that reproduces ``zero_one_test`` to
+    ~1e-15 (the same cumulative sums and mean square displacements, in the same order; only the
+    final correlation sums are ordered differently).
+``well_occupancy``
+    Fraction of the stroboscopic samples with x > 0 (in the right well's half-plane): 1 or 0 for
+    an orbit that stays in one well, near 1/2 for cross-well chaos.
+``melnikov_ratio``
+    ``mu / mu_c`` with ``mu_c = dwo_env.melnikov.critical_amplitude`` at the point's alpha, p, q,
+    delta, gamma, omega (analytic, no integration): > 1 where the Melnikov criterion allows a
+    homoclinic tangle. NaN where mu_c is undefined (delta >= 0, gamma <= 0 or q <= 2: no
+    homoclinic orbit); +inf for alpha = 0 and mu > 0 (mu_c = 0), NaN for alpha = mu = 0.
+``x_min``, ``x_max``
+    Extremes of x over every RK4 step of the averaged periods (the attractor's extent).
+``u_rms``
+    Closed loop only (``policy=``): RMS control force over the averaged periods.
+
+A trajectory that escapes (becomes non-finite) gives NaN for its point (one warning per map).
+
+Closed loop
+-----------
+With ``policy=`` (a policy callable or SB3 model, see :mod:`analysis.policies`) every point runs
+the closed-loop driver of :func:`analysis.lyapunov.max_lyapunov_batch` (zero-order hold as the
+env, the policy acting on both trajectories, default ``d0 = 1e-4``). That driver takes one set of
+parameters per call, so a block loops over its points in Python (one policy call per control
+step per point): expect it to be orders of magnitude slower than the open loop. On Dask the
+policy is pickled into every task.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import os
+import uuid
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+from numba import njit, prange
+
+from dwo_env.dynamics import power_mode
+from dwo_env.params import FIELDS, OscillatorParams
+
+from . import _kernels as K
+
+__all__ = [
+    "chaos_map",
+    "load_map",
+    "plot_map",
+    "run_tasks",
+    "connect",
+    "zero_one_batch",
+    "params_of",
+    "MEASURES",
+    "DEFAULT_MEASURES",
+    "DEFAULT_BLOCK_SIZE",
+]
+
+#: Measures ``chaos_map`` can compute, with their one-line definitions (see the module docstring).
+MEASURES = {
+    "lyapunov": "maximal Lyapunov exponent lambda_1 per unit time (two-trajectory method)",
+    "lyapunov_stderr": "batch-means standard error of lambda_1 (10 blocks)",
+    "zero_one": "K of the 0-1 test on the stroboscopic series x(kT) (0 regular, 1 chaotic)",
+    "well_occupancy": "fraction of stroboscopic samples x(kT) > 0 (right well)",
+    "melnikov_ratio": "mu/mu_c with the Melnikov critical amplitude mu_c (NaN where undefined)",
+    "x_min": "minimum of x over the averaged periods",
+    "x_max": "maximum of x over the averaged periods",
+    "u_rms": "RMS control force over the averaged periods (closed loop; 0 open loop)",
+}
+DEFAULT_MEASURES = ("lyapunov", "zero_one", "melnikov_ratio", "well_occupancy")
+#: Points per block (one kernel call; one Dask task; one zarr chunk per measure).
+DEFAULT_BLOCK_SIZE = 512
+_NEEDS_LYAP = {"lyapunov", "lyapunov_stderr"}
+_NEEDS_STROBE = {"zero_one", "well_occupancy"}
+_STORE_VERSION = 1
+
+
+# =========================================================================== 0-1 test, batched
+def _make_msd(par):
+    def kernel(sx, cosT, sinT, ncut, out):
+        # sx (N, L) series; cosT, sinT (N, nc) = cos, sin(c_k*j), j = 1..N; out (L, nc, ncut).
+        # Per lane: p_c, q_c cumulative sums and M_c(n), c innermost (vectorised, each c its own
+        # sequential sum: the order of zero_one_test's cumsum and msd_kernel).
+        _par = par  # noqa: F841 (cache key: serial and parallel compile apart)
+        N, L = sx.shape
+        nc = cosT.shape[1]
+        for i in prange(L):
+            pr = np.empty((N, nc))
+            qr = np.empty((N, nc))
+            ap = np.zeros(nc)
+            aq = np.zeros(nc)
+            for j in range(N):
+                f = sx[j, i]
+                for k in range(nc):
+                    ap[k] += f * cosT[j, k]
+                    aq[k] += f * sinT[j, k]
+                    pr[j, k] = ap[k]
+                    qr[j, k] = aq[k]
+            acc = np.empty(nc)
+            for n in range(1, ncut + 1):
+                for k in range(nc):
+                    acc[k] = 0.0
+                for j in range(N - n):
+                    for k in range(nc):
+                        dp = pr[j + n, k] - pr[j, k]
+                        dq = qr[j + n, k] - qr[j, k]
+                        acc[k] += dp * dp + dq * dq
+                for k in range(nc):
+                    out[i, k, n - 1] = acc[k] / (N - n)
+    return kernel
+
+
+@functools.lru_cache(maxsize=None)
+def _msd_kernel(parallel: bool):
+    par = bool(parallel)
+    return njit(cache=True, parallel=par)(_make_msd(par))
+
+
+def zero_one_batch(series: np.ndarray, *, n_c: int = 100, seed: int | None = 0, tol: float = 1e-9,
+                   parallel: bool = False) -> np.ndarray:
+    """K of the 0-1 test for every column of ``series`` (N, L): ``zero_one_test`` batched.
+
+    The same c draws, cumulative sums and mean square displacements as
+    :func:`analysis.zero_one.zero_one_test` (``c_range = (pi/5, 4*pi/5)``, ``n_cut = N//10``),
+    so K agrees with it to rounding (~1e-15). A column with a non-finite value gives NaN; a
+    column whose spread is below ``tol`` (relative) gives 0, as ``zero_one_test``.
+    """
+    series = np.ascontiguousarray(series, dtype=np.float64)
+    N, L = series.shape
+    ncut = N // 10
+    c = np.random.default_rng(seed).uniform(math.pi / 5, 4 * math.pi / 5, n_c)
+    j = np.arange(1, N + 1, dtype=np.float64)
+    arg = np.outer(c, j)                       # as zero_one_test: same cos/sin values
+    cosT = np.ascontiguousarray(np.cos(arg).T)
+    sinT = np.ascontiguousarray(np.sin(arg).T)
+    out = np.full(L, np.nan)
+    rows = np.ascontiguousarray(series.T)      # (L, N): per-lane reductions as on a 1-D series
+    finite = np.all(np.isfinite(rows), axis=1)
+    if not np.any(finite):
+        return out
+    rows = rows[finite]
+    scale = np.maximum(1.0, np.mean(np.abs(rows), axis=1))
+    const = np.std(rows, axis=1) <= tol * scale
+    live = ~const
+    K_ = np.zeros(rows.shape[0])
+    if np.any(live):
+        sub = np.ascontiguousarray(rows[live].T)
+        M = np.empty((sub.shape[1], n_c, ncut))
+        _msd_kernel(bool(parallel))(sub, cosT, sinT, ncut, M)
+        n = np.arange(1, ncut + 1, dtype=np.float64)
+        mean2 = np.mean(rows[live], axis=1) ** 2
+        osc = (1.0 - np.cos(np.outer(c, n)))
+        den_c = (1.0 - np.cos(c))[:, None]
+        D = M - (mean2[:, None, None] * osc[None]) / den_c[None]
+        xi = n - n.mean()
+        Dc = D - D.mean(axis=2, keepdims=True)
+        den = np.sqrt(np.sum(xi * xi) * np.sum(Dc * Dc, axis=2))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            kc = np.where(den > 0, (Dc @ xi) / den, 0.0)
+        K_[live] = np.median(kc, axis=1)
+    out[finite] = K_
+    return out
+
+
+# =========================================================================== the map's spec
+@dataclasses.dataclass(frozen=True, eq=False)
+class MapSpec:
+    """Everything a block needs (picklable; sent with every Dask task)."""
+
+    params: OscillatorParams
+    dims: tuple
+    values: tuple                 # one float64 array per dim
+    measures: tuple
+    x0: float
+    v0: float
+    transient: int
+    periods: int
+    spp: int
+    d0: float
+    R: int
+    block_size: int
+    gamma_equals_q: bool
+    n_c: int
+    zo_seed: int | None
+    zo_tol: float
+    policy: object = None
+    control: object = None        # analysis.policies.ControlSettings (closed loop)
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(v.size for v in self.values)
+
+    @property
+    def n_points(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def n_blocks(self) -> int:
+        return -(-self.n_points // self.block_size)
+
+    def block_range(self, b: int) -> tuple[int, int]:
+        lo = b * self.block_size
+        return lo, min(self.n_points, lo + self.block_size)
+
+    def columns(self, lo: int, hi: int) -> dict:
+        """Per-point values of all fields for the points ``lo..hi-1`` (flat C-order indices)."""
+        idx = np.unravel_index(np.arange(lo, hi), self.shape)
+        cols = {f: np.full(hi - lo, getattr(self.params, f), dtype=np.float64) for f in FIELDS}
+        for d, vals, ix in zip(self.dims, self.values, idx):
+            cols[d] = vals[ix].copy()
+        if self.gamma_equals_q and "q" in self.dims:
+            cols["gamma"] = cols["q"].copy()
+        return cols
+
+    def lanes(self, lo: int, hi: int) -> K.LaneParams:
+        cols = self.columns(lo, hi)
+        # Modes from the whole map, not the block: a point's arithmetic is then the same in any
+        # block (pow path as soon as the exponent varies anywhere on the map).
+        pm = 0 if "p" in self.dims else power_mode(self.params.p)
+        qm = 0 if "q" in self.dims else power_mode(self.params.q - 1.0)
+        return _Lanes(cols["alpha"], cols["p"], cols["q"], cols["delta"], cols["gamma"], cols["mu"],
+                      cols["omega"], pm, qm, own="omega" in self.dims)
+
+    def fingerprint(self) -> dict:
+        """JSON-able settings that define the map (stored, compared on resume)."""
+        pol = None
+        if self.policy is not None:
+            inner = getattr(self.policy, "__wrapped__", self.policy)
+            name = getattr(inner, "__qualname__", None) or type(inner).__qualname__
+            pol = f"{getattr(inner, '__module__', None) or type(inner).__module__}.{name}"
+        return {
+            "version": _STORE_VERSION,
+            "params": {f: getattr(self.params, f) for f in FIELDS},
+            "dims": list(self.dims),
+            "values": {d: [float(x) for x in v] for d, v in zip(self.dims, self.values)},
+            "measures": list(self.measures),
+            "x0": self.x0, "v0": self.v0,
+            "transient_periods": self.transient, "periods": self.periods,
+            "steps_per_period": self.spp, "d0": self.d0, "renorm_every": self.R,
+            "block_size": self.block_size, "gamma_equals_q": self.gamma_equals_q,
+            "zero_one": {"n_c": self.n_c, "seed": self.zo_seed, "tol": self.zo_tol},
+            "policy": pol,
+            "control": dataclasses.asdict(self.control) if self.control is not None else None,
+        }
+
+
+@dataclasses.dataclass
+class _Lanes(K.LaneParams):
+    """LaneParams whose own-phase flag is set by the map (omega an axis), not by the block."""
+
+    own: bool = False
+
+    @property
+    def own_phase(self) -> bool:
+        return self.own
+
+
+# =========================================================================== one block
+def melnikov_ratio_of(cols: dict) -> np.ndarray:
+    """``mu/mu_c`` for per-point field columns (see the module docstring for NaN/inf)."""
+    from dwo_env.melnikov import critical_amplitude
+
+    n = cols["mu"].size
+    muc = np.full(n, np.nan)
+    key = np.stack([cols[f] for f in ("alpha", "p", "q", "delta", "gamma")], axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    for g, (al, p, q, de, ga) in enumerate(uniq):
+        sel = inv == g
+        try:
+            P = OscillatorParams(alpha=al, p=p, q=q, delta=de, gamma=ga)
+            muc[sel] = critical_amplitude(P, omega=cols["omega"][sel])
+        except ValueError:
+            pass  # no homoclinic orbit (delta >= 0, gamma <= 0, q <= 2): NaN
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return cols["mu"] / muc
+
+
+def compute_block(spec: MapSpec, b: int, parallel: bool = False) -> dict:
+    """Measures of block ``b``: ``{measure: (n,) float64}`` plus ``"_nonfinite"`` (int)."""
+    lo, hi = spec.block_range(b)
+    n = hi - lo
+    meas = set(spec.measures)
+    out: dict = {}
+    lyap = bool(meas & _NEEDS_LYAP)
+    strobe = bool(meas & _NEEDS_STROBE)
+    integrate = bool(meas - {"melnikov_ratio"})
+    bad = np.zeros(n, dtype=bool)
+    if integrate:
+        x0 = np.full(n, spec.x0)
+        v0 = np.full(n, spec.v0)
+        if spec.policy is None:
+            run = K.run_open(spec.lanes(lo, hi), x0, v0, transient=spec.transient,
+                             periods=spec.periods, spp=spec.spp, lyap=lyap, d0=spec.d0, R=spec.R,
+                             n_strobe=spec.periods if strobe else 0, progress=False,
+                             parallel=bool(parallel))
+            lam = run.lam if lyap else None
+            err = run.stderr() if "lyapunov_stderr" in meas else None
+            sx, xmin, xmax = run.sx, run.x_min, run.x_max
+            urms = np.zeros(n)
+            xf = run.x + run.v
+        else:
+            lam, err, sx, xmin, xmax, urms, xf = _closed_block(spec, lo, hi, lyap, strobe)
+        bad = ~np.isfinite(xf)
+        if "lyapunov" in meas:
+            out["lyapunov"] = lam
+        if "lyapunov_stderr" in meas:
+            out["lyapunov_stderr"] = err
+        if "zero_one" in meas:
+            out["zero_one"] = zero_one_batch(sx, n_c=spec.n_c, seed=spec.zo_seed, tol=spec.zo_tol,
+                                             parallel=parallel)
+        if "well_occupancy" in meas:
+            with np.errstate(invalid="ignore"):
+                occ = np.mean(sx > 0.0, axis=0)
+            occ[~np.all(np.isfinite(sx), axis=0)] = np.nan
+            out["well_occupancy"] = occ
+        if "x_min" in meas:
+            out["x_min"] = xmin
+        if "x_max" in meas:
+            out["x_max"] = xmax
+        if "u_rms" in meas:
+            out["u_rms"] = urms
+        for k in list(out):
+            v = np.asarray(out[k], dtype=np.float64).copy()
+            v[bad] = np.nan
+            out[k] = v
+    if "melnikov_ratio" in meas:
+        out["melnikov_ratio"] = melnikov_ratio_of(spec.columns(lo, hi))
+    out["_nonfinite"] = int(bad.sum())
+    return out
+
+
+def _closed_block(spec: MapSpec, lo: int, hi: int, lyap: bool, strobe: bool):
+    """Closed loop: one run of the closed-loop driver per point (it takes one params set)."""
+    from .policies import as_policy
+
+    pol = as_policy(spec.policy)
+    cols = spec.columns(lo, hi)
+    n = hi - lo
+    lam = np.full(n, np.nan)
+    err = np.full(n, np.nan)
+    sx = np.zeros((spec.periods if strobe else 0, n))
+    xmin, xmax, urms, xf = (np.full(n, np.nan) for _ in range(4))
+    for i in range(n):
+        P = OscillatorParams(**{f: cols[f][i] for f in FIELDS})
+        r = K.run_closed(P, np.array([spec.x0]), np.array([spec.v0]), transient=spec.transient,
+                         periods=spec.periods, spp=spec.spp, policy=pol, control=spec.control,
+                         lyap=True, d0=spec.d0, R=spec.R, n_strobe=spec.periods if strobe else 0,
+                         progress=False)
+        lam[i] = r.lam[0]
+        err[i] = r.stderr()[0]
+        if strobe:
+            sx[:, i] = r.sx[:, 0]
+        xmin[i], xmax[i], urms[i] = r.x_min[0], r.x_max[0], r.u_rms[0]
+        xf[i] = r.x[0] + r.v[0]
+    return lam, err, sx, xmin, xmax, urms, xf
+
+
+# =========================================================================== task engine
+def connect(client):
+    """``(client, owned)``: a distributed.Client from a Client or a scheduler address."""
+    if client is None:
+        return None, False
+    if isinstance(client, (str, os.PathLike)):
+        from distributed import Client
+
+        return Client(str(client)), True
+    if not hasattr(client, "submit"):
+        raise ValueError(f"client must be None, a distributed.Client or a scheduler address, got "
+                         f"{type(client).__name__}")
+    return client, False
+
+
+def run_tasks(fn, tasks, client=None, *, on_result=None, name: str = "task", retries: int | None = None):
+    """Run ``fn(*args)`` for every ``args`` tuple of ``tasks``: sequentially here, or on Dask.
+
+    With a client each call is one task (``client.submit``; a worker lost mid-task makes the
+    scheduler rerun it), and results are handed over in completion order
+    (``distributed.as_completed``) to ``on_result(index, result)`` as they arrive; locally, in
+    order. An exception in a task (or in ``on_result``) cancels the tasks not yet finished and is
+    raised. Returns the list of results in task order when ``on_result`` is None, else None.
+    """
+    tasks = [tuple(t) for t in tasks]
+    results = [None] * len(tasks) if on_result is None else None
+
+    def take(i, res):
+        if results is not None:
+            results[i] = res
+        else:
+            on_result(i, res)
+
+    if client is None:
+        for i, args in enumerate(tasks):
+            take(i, fn(*args))
+        return results
+    from distributed import as_completed
+
+    token = uuid.uuid4().hex[:12]
+    futures = {}
+    for i, args in enumerate(tasks):
+        fut = client.submit(fn, *args, key=f"{name}-{token}-{i}", retries=retries)
+        futures[fut] = i
+    pending = set(futures)
+    try:
+        for fut in as_completed(list(futures)):
+            res = fut.result()
+            pending.discard(fut)
+            take(futures[fut], res)
+            fut.release()
+    finally:
+        if pending:
+            client.cancel(list(pending))
+    return results
+
+
+# =========================================================================== store
+def _open_store(path, spec: MapSpec, overwrite: bool):
+    """Open or create the zarr store of ``spec``; returns ({name: zarr array}, done mask)."""
+    import zarr
+
+    fp = spec.fingerprint()
+    path = os.fspath(path)
+    exists = os.path.exists(os.path.join(path, "zarr.json"))
+    if exists and not overwrite:
+        g = zarr.open_group(store=path, mode="r+")
+        old = g.attrs.get("chaos_map")
+        if old is None:
+            raise ValueError(f"store={path!r} exists and is not a chaos_map store; pass "
+                             "overwrite=True or another path")
+        if _canon(old) != _canon(fp):
+            diff = sorted(k for k in set(old) | set(fp) if _canon(old.get(k)) != _canon(fp.get(k)))
+            raise ValueError(f"store={path!r} holds a different map (settings differ in {diff}); "
+                             "pass the same settings to resume, overwrite=True to start again, "
+                             "or another path")
+        arrays = {name: g[name] for name in (*spec.measures, "done")}
+        return arrays, np.asarray(arrays["done"][:], dtype=bool)
+    g = zarr.open_group(store=path, mode="w")
+    nb, npts, bs = spec.n_blocks, spec.n_points, spec.block_size
+    arrays = {}
+    for m in spec.measures:
+        arrays[m] = g.create_array(m, shape=(npts,), chunks=(bs,), dtype="float64",
+                                   fill_value=np.nan)
+    arrays["done"] = g.create_array("done", shape=(nb,), chunks=(min(nb, 256),), dtype="bool",
+                                    fill_value=False)
+    for d, v in zip(spec.dims, spec.values):
+        a = g.create_array(f"coord_{d}", shape=v.shape, dtype="float64")
+        a[:] = v
+    g.attrs["chaos_map"] = fp
+    return arrays, np.zeros(nb, dtype=bool)
+
+
+def _canon(obj) -> str:
+    return json.dumps(obj, sort_keys=True)
+
+
+def _write_block(arrays: dict, spec: MapSpec, b: int, res: dict) -> None:
+    lo, hi = spec.block_range(b)
+    for m in spec.measures:
+        arrays[m][lo:hi] = res[m]     # one whole chunk per measure (atomic on a local store)
+    arrays["done"][b] = True          # last: a block counts only once all its chunks are in
+
+
+# =========================================================================== validation
+def _check_axes(params: OscillatorParams, axes, gamma_equals_q: bool):
+    if not isinstance(axes, Mapping):
+        raise ValueError(f"axes must be a dict {{field: values}} of one or two OscillatorParams "
+                         f"fields, got {type(axes).__name__}")
+    if not 1 <= len(axes) <= 2:
+        raise ValueError(f"axes has {len(axes)} fields {list(axes)}: allowed one or two")
+    dims, values = [], []
+    for name, vals in axes.items():
+        if name not in FIELDS:
+            raise ValueError(f"unknown field {name!r} in axes: allowed OscillatorParams fields "
+                             f"{FIELDS}")
+        try:
+            arr = np.asarray(vals, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"axis {name!r} must be a 1-D array of numbers, got {vals!r}") from None
+        if arr.ndim == 0:
+            arr = arr.reshape(1)
+        if arr.ndim != 1:
+            raise ValueError(f"axis {name!r} must be 1-D, got shape {arr.shape}")
+        if arr.size == 0:
+            raise ValueError(f"axis {name!r} is empty: give at least one value")
+        for v in (arr.min(), arr.max()) if np.all(np.isfinite(arr)) else arr:
+            params.replace(**{name: float(v)})   # ValueError names the field and its range
+        if gamma_equals_q and name == "q":
+            for v in (arr.min(), arr.max()):
+                params.replace(q=float(v), gamma=float(v))
+        dims.append(name)
+        values.append(arr.copy())
+    return tuple(dims), tuple(values)
+
+
+def _check_measures(measures, closed: bool) -> tuple:
+    if isinstance(measures, str):
+        measures = (measures,)
+    measures = tuple(measures)
+    if not measures:
+        raise ValueError(f"measures is empty: choose from {tuple(MEASURES)}")
+    for m in measures:
+        if m not in MEASURES:
+            raise ValueError(f"unknown measure {m!r}: allowed {tuple(MEASURES)}")
+    if len(set(measures)) != len(measures):
+        raise ValueError(f"measures {measures} lists a measure twice")
+    if "u_rms" in measures and not closed:
+        raise ValueError("measure 'u_rms' needs a policy (closed loop)")
+    return measures
+
+
+def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, steps_per_period,
+               d0, renorm_every, block_size, gamma_equals_q, zero_one_n_c, zero_one_seed,
+               zero_one_tol, policy, control) -> MapSpec:
+    K.check_params(params)
+    gamma_equals_q = bool(gamma_equals_q)
+    dims, values = _check_axes(params, axes, gamma_equals_q)
+    closed = policy is not None
+    measures = _check_measures(measures, closed)
+    tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    if "zero_one" in measures and n < 50:
+        raise ValueError(f"periods={n}: the measure 'zero_one' needs periods >= 50 stroboscopic "
+                         "samples (better >= 300)")
+    x0 = K.check_float("x0", x0)
+    v0 = K.check_float("v0", v0)
+    from .lyapunov import DEFAULT_D0_CLOSED, DEFAULT_D0_OPEN
+
+    d0 = K.check_d0(d0, DEFAULT_D0_CLOSED if closed else DEFAULT_D0_OPEN)
+    bs = K.check_int("block_size", DEFAULT_BLOCK_SIZE if block_size is None else block_size, 1)
+    n_c = K.check_int("zero_one_n_c", zero_one_n_c, 1)
+    tol = K.check_float("zero_one_tol", zero_one_tol)
+    ctl = None
+    if closed:
+        from .policies import ControlSettings, as_policy
+
+        as_policy(policy)  # validates
+        ctl = ControlSettings.make(**dict(control or {}))
+        if spp % ctl.control_steps_per_period:
+            raise ValueError(f"steps_per_period={spp} must be a multiple of control_steps_per_period="
+                             f"{ctl.control_steps_per_period} (whole RK4 steps per control interval)")
+    elif control:
+        raise ValueError("control settings are given but no policy: pass policy= for a closed loop")
+    return MapSpec(params=params, dims=dims, values=values, measures=measures, x0=x0, v0=v0,
+                   transient=tr, periods=n, spp=spp, d0=d0, R=R, block_size=bs,
+                   gamma_equals_q=gamma_equals_q, n_c=n_c, zo_seed=zero_one_seed, zo_tol=tol,
+                   policy=policy, control=ctl)
+
+
+# =========================================================================== public API
+def chaos_map(params: OscillatorParams, axes: Mapping, measures=DEFAULT_MEASURES, *,
+              x0: float = 0.45, v0: float = 0.1, transient_periods: int = 100, periods: int = 300,
+              steps_per_period: int = 200, d0: float | None = None, renorm_every: int | None = None,
+              gamma_equals_q: bool = False, policy=None, control: dict | None = None,
+              client=None, store=None, overwrite: bool = False, block_size: int | None = None,
+              max_blocks: int | None = None, parallel: bool | None = None,
+              zero_one_n_c: int = 100, zero_one_seed: int | None = 0, zero_one_tol: float = 1e-9,
+              progress: bool = True, on_block=None, retries: int | None = None):
+    """Chaos measures on a grid of one or two OscillatorParams fields (local or Dask).
+
+    Parameters
+    ----------
+    params : OscillatorParams
+        The fixed constants (the axes override their fields).
+    axes : dict {field: 1-D array}
+        One or two fields (alpha, p, q, delta, gamma, mu, omega) and their values; the Dataset's
+        dims follow the dict's order. Values are validated like the fields.
+    measures : sequence of str
+        From :data:`MEASURES` (definitions in the module docstring); default lyapunov, zero_one,
+        melnikov_ratio, well_occupancy.
+    x0, v0 : float
+        Initial condition at t0 = 0, the same for every point (default the paper's (0.45, 0.1)).
+    transient_periods, periods, steps_per_period : int
+        Forcing periods discarded (default 100) and averaged (default 300; also the length of
+        the stroboscopic series), RK4 steps per period (default 200).
+    d0, renorm_every
+        Two-trajectory settings, as :func:`analysis.lyapunov.max_lyapunov_batch` (d0 default
+        1e-8 open loop, 1e-4 closed loop; renormalisation every period).
+    gamma_equals_q : bool
+        When q is an axis, set gamma = q at every point (the paper's family) instead of holding
+        ``params.gamma``.
+    policy : callable or SB3 model, optional
+        Closed loop (see the module docstring); ``control`` holds ``control_steps_per_period``,
+        ``u_max``, ``task``, ``task_options`` as for ``max_lyapunov_batch``.
+    client : distributed.Client or str, optional
+        Dask backend: a client or a scheduler address. None runs here.
+    store : path, optional
+        zarr directory: results are written per block as they arrive and a rerun resumes (blocks
+        already done are skipped). ``overwrite=True`` discards a store with other settings.
+    block_size : int, optional
+        Points per block (default :data:`DEFAULT_BLOCK_SIZE`); part of the store's settings.
+    max_blocks : int, optional
+        Compute at most this many of the missing blocks, then return (a partial map; resume
+        later with the same store).
+    parallel : bool, optional
+        numba ``prange`` inside a block; default True locally (when numba has > 1 thread), False
+        on Dask (one core per task). Results are bitwise the same either way.
+    zero_one_n_c, zero_one_seed, zero_one_tol
+        0-1 test settings (``n_c``, ``seed``, ``tol`` of :func:`analysis.zero_one.zero_one_test`).
+    progress : bool
+        tqdm bar over the points.
+    on_block : callable, optional
+        ``on_block(block, n_done, n_blocks)`` after each block is stored (monitoring).
+    retries : int, optional
+        Dask: reruns of a task that raised (worker deaths are retried by the scheduler anyway).
+
+    Returns
+    -------
+    xarray.Dataset
+        One variable per measure with dims named after the axes and their values as
+        coordinates, ``done`` (bool: the point's block is computed), and attrs recording the
+        settings (``params_<field>``, schedule, backend, ``complete``, ``fingerprint`` JSON).
+
+    Raises
+    ------
+    ValueError
+        Unknown field or measure, empty axis, out-of-range values, a store of another map.
+    """
+    spec = _make_spec(params, axes, measures, x0=x0, v0=v0, transient_periods=transient_periods,
+                      periods=periods, steps_per_period=steps_per_period, d0=d0,
+                      renorm_every=renorm_every, block_size=block_size,
+                      gamma_equals_q=gamma_equals_q, zero_one_n_c=zero_one_n_c,
+                      zero_one_seed=zero_one_seed, zero_one_tol=zero_one_tol, policy=policy,
+                      control=control)
+    if max_blocks is not None:
+        max_blocks = K.check_int("max_blocks", max_blocks, 0)
+    cl, owned = connect(client)
+    try:
+        return _run_map(spec, cl, store, overwrite, max_blocks, parallel, progress, on_block, retries)
+    finally:
+        if owned:
+            cl.close()
+
+
+def _run_map(spec, client, store, overwrite, max_blocks, parallel, progress, on_block, retries):
+    nb = spec.n_blocks
+    data = {m: np.full(spec.n_points, np.nan) for m in spec.measures}
+    arrays = None
+    if store is not None:
+        arrays, done = _open_store(store, spec, overwrite)
+        if done.any():
+            for m in spec.measures:
+                data[m][:] = arrays[m][:]
+    else:
+        done = np.zeros(nb, dtype=bool)
+    todo = [b for b in range(nb) if not done[b]]
+    if max_blocks is not None:
+        todo = todo[:max_blocks]
+    if parallel is None:
+        from numba import get_num_threads
+
+        parallel = client is None and get_num_threads() > 1
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        pts_done = sum(spec.block_range(b)[1] - spec.block_range(b)[0] for b in np.flatnonzero(done))
+        bar = tqdm(total=spec.n_points, initial=pts_done, unit="pt", desc="chaos_map",
+                   smoothing=0.1)
+    nonfinite = [0]
+
+    def on_result(i, res):
+        b = todo[i]
+        lo, hi = spec.block_range(b)
+        for m in spec.measures:
+            data[m][lo:hi] = res[m]
+        if arrays is not None:
+            _write_block(arrays, spec, b, res)
+        done[b] = True
+        nonfinite[0] += res["_nonfinite"]
+        if bar is not None:
+            bar.update(hi - lo)
+        if on_block is not None:
+            on_block(b, int(done.sum()), nb)
+
+    try:
+        run_tasks(compute_block, [(spec, b, bool(parallel)) for b in todo], client,
+                  on_result=on_result, name="chaos_map-block", retries=retries)
+    finally:
+        if bar is not None:
+            bar.close()
+    if nonfinite[0]:
+        warnings.warn(f"{nonfinite[0]} of {spec.n_points} points became non-finite (the trajectory "
+                      "escaped); their measures are NaN", RuntimeWarning, stacklevel=3)
+    return _dataset(spec.fingerprint(), data, done, backend="dask" if client is not None else "local")
+
+
+def _dataset(fp: dict, data: dict, done: np.ndarray, backend: str | None = None):
+    import xarray as xr
+
+    dims = tuple(fp["dims"])
+    coords = {d: np.asarray(fp["values"][d], dtype=np.float64) for d in dims}
+    shape = tuple(coords[d].size for d in dims)
+    bs = fp["block_size"]
+    n = int(np.prod(shape))
+    done_pts = np.repeat(done, bs)[:n].reshape(shape)
+    vars_ = {}
+    for m in fp["measures"]:
+        vals = np.where(done_pts, np.asarray(data[m], dtype=np.float64).reshape(shape), np.nan)
+        vars_[m] = (dims, vals,
+                    {"long_name": m, "description": MEASURES[m]})
+    vars_["done"] = (dims, done_pts, {"description": "point's block computed"})
+    attrs = {f"params_{k}": float(v) for k, v in fp["params"].items()}
+    fixed = [f for f in FIELDS if f not in dims and not (f == "gamma" and fp["gamma_equals_q"]
+                                                         and "q" in dims)]
+    attrs.update({
+        "fixed_fields": ",".join(fixed),
+        "measures": ",".join(fp["measures"]),
+        "x0": fp["x0"], "v0": fp["v0"],
+        "transient_periods": fp["transient_periods"], "periods": fp["periods"],
+        "steps_per_period": fp["steps_per_period"], "d0": fp["d0"],
+        "renorm_every": fp["renorm_every"], "block_size": bs,
+        "gamma_equals_q": int(fp["gamma_equals_q"]),
+        "zero_one_n_c": fp["zero_one"]["n_c"],
+        "zero_one_seed": -1 if fp["zero_one"]["seed"] is None else int(fp["zero_one"]["seed"]),
+        "zero_one_tol": fp["zero_one"]["tol"],
+        "closed_loop": int(fp["policy"] is not None),
+        "policy": fp["policy"] or "",
+        "n_blocks": int(done.size), "n_blocks_done": int(done.sum()),
+        "complete": int(bool(done.all())),
+        "well_occupancy_definition": "fraction of stroboscopic samples x(kT) > 0",
+        "fingerprint": json.dumps(fp, sort_keys=True),
+    })
+    if backend is not None:
+        attrs["backend"] = backend
+    return xr.Dataset(vars_, coords=coords, attrs=attrs)
+
+
+def load_map(store):
+    """The Dataset of a chaos_map zarr store (NaN and ``done = False`` where not computed)."""
+    import zarr
+
+    g = zarr.open_group(store=os.fspath(store), mode="r")
+    fp = g.attrs.get("chaos_map")
+    if fp is None:
+        raise ValueError(f"store={os.fspath(store)!r} is not a chaos_map store")
+    data = {m: g[m][:] for m in fp["measures"]}
+    return _dataset(fp, data, np.asarray(g["done"][:], dtype=bool), backend=None)
+
+
+def params_of(ds) -> OscillatorParams:
+    """The fixed OscillatorParams of a chaos_map Dataset (its ``params_<field>`` attrs)."""
+    return OscillatorParams(**{f: float(ds.attrs[f"params_{f}"]) for f in FIELDS})
+
+
+def plot_map(ds, measure: str, ax=None, *, melnikov: bool = True, cmap=None, vmin=None,
+             vmax=None, colorbar: bool = True):
+    """Draw ``ds[measure]`` (a 2-D map as an image, a 1-D map as a line); returns the axes.
+
+    2-D: the second dim is horizontal, the first vertical, except that mu is always vertical
+    when the other axis is omega (the paper's mu-omega plane). With ``melnikov=True`` the
+    Melnikov curve is drawn over the map: ``mu_c(omega)`` (``critical_amplitude`` at the fixed
+    params) when the axes are (mu, omega) in either order; otherwise the contour
+    ``melnikov_ratio = 1`` when that measure is in ``ds``. lambda_1 uses a diverging map centred
+    at 0.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import TwoSlopeNorm
+
+    if measure not in ds.data_vars or measure == "done":
+        raise ValueError(f"measure {measure!r} is not in the dataset: allowed "
+                         f"{[m for m in ds.data_vars if m != 'done']}")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4.5))
+    da = ds[measure]
+    dims = list(da.dims)
+    labels = {"mu": r"$\mu$", "omega": r"$\omega$", "alpha": r"$\alpha$", "p": r"$p$",
+              "q": r"$q$", "delta": r"$\delta$", "gamma": r"$\gamma$"}
+    title = {"lyapunov": r"$\lambda_1$", "zero_one": "0-1 test K", "well_occupancy":
+             "well occupancy (x>0)", "melnikov_ratio": r"$\mu/\mu_c$"}.get(measure, measure)
+    if len(dims) == 1:
+        d = dims[0]
+        ax.plot(ds[d].values, da.values, ".-", ms=3, lw=0.8)
+        ax.set_xlabel(labels.get(d, d))
+        ax.set_ylabel(title)
+        if measure == "lyapunov":
+            ax.axhline(0.0, color="0.4", lw=0.8)
+        if melnikov and d == "mu":
+            w = float(ds["omega"]) if "omega" in ds.coords and ds["omega"].ndim == 0 else None
+            muc = _mu_c_curve(ds, w)
+            if muc is not None:
+                ax.axvline(float(muc), color="k", ls="--", lw=1.0, label=r"$\mu_c$")
+                ax.legend(fontsize=8)
+        return ax
+    ydim, xdim = dims
+    if set(dims) == {"mu", "omega"}:
+        ydim, xdim = "mu", "omega"
+    z = da.transpose(ydim, xdim).values
+    xs, ys = ds[xdim].values, ds[ydim].values
+    norm = None
+    if measure == "lyapunov":
+        fin = z[np.isfinite(z)]
+        lo = float(np.min(fin)) if vmin is None and fin.size else (vmin if vmin is not None else -1.0)
+        hi = float(np.max(fin)) if vmax is None and fin.size else (vmax if vmax is not None else 1.0)
+        lo, hi = min(lo, -1e-6), max(hi, 1e-6)
+        norm = TwoSlopeNorm(vcenter=0.0, vmin=lo, vmax=hi)
+        cmap = cmap or "RdBu_r"
+        kw = {"norm": norm}
+    else:
+        kw = {"vmin": vmin, "vmax": vmax}
+        cmap = cmap or "viridis"
+    im = ax.pcolormesh(xs, ys, z, shading="nearest", cmap=cmap, rasterized=True, **kw)
+    if colorbar:
+        ax.figure.colorbar(im, ax=ax, label=title)
+    if melnikov:
+        if xdim == "omega" and ydim == "mu":
+            w = np.linspace(float(xs.min()), float(xs.max()), 400)
+            muc = _mu_c_curve(ds, w)
+            if muc is not None:
+                ax.plot(w, muc, "k-", lw=1.6, label=r"Melnikov $\mu_c(\omega)$")
+                ax.set_ylim(float(ys.min()), float(ys.max()))
+                ax.legend(fontsize=8, loc="upper left")
+        elif "melnikov_ratio" in ds.data_vars:
+            r = ds["melnikov_ratio"].transpose(ydim, xdim).values
+            if np.any(np.isfinite(r)) and np.nanmin(r) < 1 < np.nanmax(r):
+                ax.contour(xs, ys, r, levels=[1.0], colors="k", linewidths=1.6)
+                ax.contourf(xs, ys, np.where(np.isfinite(r), r, 0.0), levels=[-np.inf, 1.0],
+                            colors="none", hatches=["//"])
+                ax.plot([], [], "k-", lw=1.6, label=r"Melnikov $\mu=\mu_c$ (hatched: $\mu<\mu_c$)")
+                ax.legend(fontsize=8, loc="upper left")
+    ax.set_xlabel(labels.get(xdim, xdim))
+    ax.set_ylabel(labels.get(ydim, ydim))
+    ax.set_title(title)
+    return ax
+
+
+def _mu_c_curve(ds, omega):
+    from dwo_env.melnikov import critical_amplitude
+
+    try:
+        return critical_amplitude(params_of(ds), omega=omega)
+    except ValueError:
+        return None
