@@ -335,7 +335,8 @@ class DoubleWellEnv(gym.Env):
         self._x, self._v, self._t0, self._k = x0, v0, t0, 0
         self._trail = [(x0, v0)]
         P = self.params
-        H = float(tasks.energy_batch(np.array([x0]), np.array([v0]), P.delta, P.gamma, P.q)[0])
+        H = float(tasks.energy_batch(np.array([x0]), np.array([v0]), P.delta, P.gamma, P.q,
+                                     int(self._cfg[6]))[0])
         target = target0
         c, s = self._state[2], self._state[3]
         hi = self._obs_high

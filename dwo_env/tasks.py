@@ -44,7 +44,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .dynamics import _rk4
+from .dynamics import _rk4, sgnpow
 
 __all__ = [
     "TASKS",
@@ -82,8 +82,9 @@ def target_at(target0, k, command_steps):
 
 
 @njit(cache=True, inline="always")
-def _energy(x, v, delta, gamma, q):
-    return 0.5 * v * v + 0.5 * delta * x * x + gamma * abs(x) ** q / q
+def _energy(x, v, delta, gamma, q, qm):
+    # |x|^q = x * sgn(x)|x|^(q-1): the restoring force's fast power path (sqrt for q = 2.5)
+    return 0.5 * v * v + 0.5 * delta * x * x + gamma * (x * sgnpow(x, q - 1.0, qm)) / q
 
 
 @njit(cache=True, inline="always")
@@ -112,7 +113,7 @@ def _potential_phi(task, x, v, H, target, sc):
 
 
 @njit(cache=True, inline="always")
-def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma, q, sc):
+def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma, q, qm, sc):
     """Reward, energy, safety cost and status after a step from (x_old, v_old) to (x, v).
 
     Returns ``(x, v, H, reward, cost, status)`` with a non-finite state replaced by the old one.
@@ -125,7 +126,7 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma,
         v = v_old
     elif abs(x) > x_bound or abs(v) > v_bound:
         status = 1
-    H = _energy(x, v, delta, gamma, q)
+    H = _energy(x, v, delta, gamma, q, qm)
     cost = 0.0
     if sc[8] != 0.0:
         if task == 0:
@@ -146,7 +147,7 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma,
         e = x / x_b - target
         r = inside - sc[11] * e * e - effort_w * a * a
     if sc[9] != 0.0:
-        H_old = _energy(x_old, v_old, delta, gamma, q)
+        H_old = _energy(x_old, v_old, delta, gamma, q, qm)
         r += sc[10] * _potential_phi(task, x, v, H, target_new, sc) - \
             _potential_phi(task, x_old, v_old, H_old, target, sc)
     return x, v, H, r, cost, status
@@ -212,7 +213,7 @@ def step_packed(a, state, cfg, buf):
     vd = buf[1, j]
     tg = target_at(target0, k, command_steps)
     tg_new = target_at(target0, k + 1, command_steps)
-    xn, vn, H, r, cost, status = _post(task, x, v, xn, vn, xd, vd, tg, tg_new, a, delta, gamma, q, sc)
+    xn, vn, H, r, cost, status = _post(task, x, v, xn, vn, xd, vd, tg, tg_new, a, delta, gamma, q, qm, sc)
     buf[0, j] = xn
     buf[1, j] = vn
     c2 = cn
@@ -237,11 +238,11 @@ def step_packed(a, state, cfg, buf):
 
 
 @njit(cache=True)
-def energy_batch(x, v, delta, gamma, q):
-    """``H(x_i, v_i)`` for arrays (same operations as the step kernels)."""
+def energy_batch(x, v, delta, gamma, q, qm):
+    """``H(x_i, v_i)`` for arrays (same operations as the step kernels; ``qm`` the power mode of q - 1)."""
     out = np.empty(x.shape[0])
     for i in range(x.shape[0]):
-        out[i] = _energy(x[i], v[i], delta, gamma, q)
+        out[i] = _energy(x[i], v[i], delta, gamma, q, qm)
     return out
 
 
@@ -282,7 +283,7 @@ def pre_step_batch(actions, u_max, x, v, x_old, v_old, a, u, sat):
 
 
 @njit(cache=True)
-def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, buf_x, buf_v, target0, t0, dt,
+def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, qm, buf_x, buf_v, target0, t0, dt,
                     command_steps, sc, H_out, r_out, cost_out, status_out, target_out, obs_out,
                     t_out, well_out):
     """Task part of a vector-env step, after the batched RK4 kernel moved ``x, v, c, s`` in place.
@@ -302,7 +303,7 @@ def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, buf_x, buf_v, targe
         tg = target_at(target0[i], ki, command_steps)
         tg_new = target_at(target0[i], ki + 1, command_steps)
         xn, vn, H, r, cost, st = _post(task, x_old[i], v_old[i], x[i], v[i], xd, vd, tg, tg_new,
-                                       a[i], delta, gamma, q, sc)
+                                       a[i], delta, gamma, q, qm, sc)
         x[i] = xn
         v[i] = vn
         buf_x[j, i] = xn

@@ -170,7 +170,7 @@ class DoubleWellVectorEnv(VectorEnv):
 
     def _energy(self):
         P = self.params
-        return tasks.energy_batch(self._x, self._v, P.delta, P.gamma, P.q)
+        return tasks.energy_batch(self._x, self._v, P.delta, P.gamma, P.q, self._qm)
 
     def _targets_now(self):
         st = self.settings
@@ -210,7 +210,7 @@ class DoubleWellVectorEnv(VectorEnv):
         well = np.empty(N, dtype=np.int64)
         obs = np.empty((N, tasks.OBS_DIM[self.task]), dtype=np.float32)
         tasks.post_step_batch(st.task_code, x_old, v_old, self._x, self._v, self._c, self._s,
-                              self._k, a, self._P, self._buf_x, self._buf_v, self._target0, self._t0,
+                              self._k, a, self._P, self._qm, self._buf_x, self._buf_v, self._target0, self._t0,
                               self.dt, st.command_steps, self._sc, H, r, cost, status, target, obs, t,
                               well)
         terminated = status != 0
