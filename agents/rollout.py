@@ -13,7 +13,8 @@ def rollout(policy, env_kwargs: dict, *, n_envs: int = 32, periods: float = 500,
             x0=None, v0=None, target_well=None, record_every: int = 1, progress: bool = False) -> dict:
     """Run ``policy`` (``a = policy(obs[n, d])``) for ``periods`` forcing periods in ``n_envs`` envs.
 
-    One episode per env (no autoreset inside the horizon). Initial states come from the env's
+    One episode per env over the horizon (an env that terminates early, i.e. diverges, is reset
+    by the vector env's next-step autoreset and flagged in ``terminated``). Initial states come from the env's
     reset distribution with ``seed`` (env i seeded ``seed + i``) unless ``x0``/``v0`` are given.
 
     Returns a dict of arrays with a leading time axis (every ``record_every`` steps, plus the
@@ -54,9 +55,6 @@ def rollout(policy, env_kwargs: dict, *, n_envs: int = 32, periods: float = 500,
             rec["reward"].append(r)
             if venv.task == "jump":
                 rec["target"].append(info["target_well"])
-        if term.any() and not (k == n_steps - 1):
-            # keep the terminated envs frozen at their last state: stop feeding them (rare)
-            pass
     out = {k: np.array(v) for k, v in rec.items()}
     out["terminated"] = terminated
     out["dt"] = venv.dt * record_every

@@ -43,7 +43,6 @@ __all__ = [
     "rk4_batch",
     "batch_kernel",
     "simulate",
-    "energy",
 ]
 
 # Power modes: code -> exponent (see sgnpow).
@@ -269,12 +268,6 @@ def rk4_batch(x, v, c, s, u, h, n, P, pm, qm):
     rounded, SIMD or not). Hot loops should fetch the kernel once with :func:`batch_kernel`.
     """
     batch_kernel(pm, qm)(x, v, c, s, u, float(h), int(n), P, pm, qm)
-
-
-@njit(cache=True)
-def energy(x, v, delta, gamma, q):
-    """Unperturbed Hamiltonian ``H = v^2/2 + delta*x^2/2 + gamma*|x|^q/q`` (scalar)."""
-    return 0.5 * v * v + 0.5 * delta * x * x + gamma * abs(x) ** q / q
 
 
 def simulate(params, x0: float, v0: float, t_end: float, dt: float, t0: float = 0.0):

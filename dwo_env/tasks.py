@@ -166,7 +166,9 @@ def pack_cfg(settings, P, pm, qm) -> np.ndarray:
     """The ``cfg`` array of :func:`step_packed` for validated env settings."""
     st = settings
     head = [TASKS[st.task], st.u_max, st.h, st.substeps, st.command_steps, pm, qm]
-    return np.concatenate([np.array(head, dtype=np.float64), P, pack_scales(st)])
+    cfg = np.concatenate([np.array(head, dtype=np.float64), P, pack_scales(st)])
+    assert cfg.shape == (CFG_LEN,)
+    return cfg
 
 
 def pack_scales(settings) -> np.ndarray:

@@ -17,7 +17,9 @@ def task(request):
 def test_registered_and_reachable_by_module_prefix():
     env = gym.make("dwo_env:DoubleWell-v0")
     assert isinstance(env.unwrapped, DoubleWellEnv)
-    assert gym.spec("DoubleWell-v0").max_episode_steps == 2000
+    from dwo_env.env import DEFAULT_STEPS
+
+    assert gym.spec("DoubleWell-v0").max_episode_steps == DEFAULT_STEPS == 2000
 
 
 def test_gymnasium_check_env_no_warnings(task):
