@@ -139,7 +139,7 @@ class DoubleWellVectorEnv(VectorEnv):
     def _obs_all(self) -> np.ndarray:
         st = self.settings
         obs = np.empty((self.num_envs, tasks.OBS_DIM[self.task]), dtype=np.float32)
-        tg = np.where((self._k // st.command_steps) % 2 == 0, self._target0, -self._target0)
+        tg = self._targets_now()
         m = self._buf_x.shape[0]
         j = self._k % m
         cols = np.arange(self.num_envs)
