@@ -56,8 +56,20 @@ def cmd_train(args):
         (run / "evaluation.json").write_text(json.dumps(res.row(), indent=2, default=float))
 
 
+def _tuned_pyragas() -> tuple[float, float]:
+    from . import pretrained
+
+    try:
+        g = pretrained.card("suppress").get("baselines", {}).get("pyragas", {})
+    except ValueError:
+        g = {}
+    return g.get("K", 0.05), g.get("Kv", 0.1)
+
+
 def build_policies(names, task, env_kwargs):
-    """Policies by name: pretrained, zero, cancellation, harmonic, pyragas, pump, feedback, run:DIR."""
+    """``[(label, policy, env_kwargs)]`` by name: pretrained, zero, cancellation, pyragas, pump,
+    feedback, run:DIR. ``pyragas`` uses the gains tuned for the shipped suppress agent's card
+    (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
     from dwo_env.env import make_settings
 
     from . import controllers as C
@@ -69,7 +81,10 @@ def build_policies(names, task, env_kwargs):
         if name == "pretrained":
             from . import pretrained
 
-            out.append((f"agent ({pretrained.card(task)['algo']})", pretrained.load(task), pretrained.env_kwargs(task)))
+            # evaluated on the unshaped task
+            kw = {k: v for k, v in pretrained.env_kwargs(task).items()
+                  if k not in ("task", "shaping", "shaping_weight", "shaping_gamma")}
+            out.append((f"agent (pretrained {pretrained.card(task)['algo'].upper()})", pretrained.load(task), kw))
         elif name.startswith("run:"):
             import stable_baselines3 as sb3
 
@@ -81,7 +96,8 @@ def build_policies(names, task, env_kwargs):
             kw = dict(env_kwargs, u_max=max(u_max, P.mu))
             out.append(("Melnikov cancellation", C.MelnikovCancellation(P, kw["u_max"]), kw))
         elif name == "pyragas":
-            out.append(("Pyragas K=0.05 Kv=0.1", C.DelayedFeedback(u_max, 0.05, 0.1), env_kwargs))
+            K, Kv = _tuned_pyragas()
+            out.append((f"Pyragas K={K} Kv={Kv}", C.DelayedFeedback(u_max, K, Kv), env_kwargs))
         elif name == "pump":
             out.append(("energy pump", C.EnergyPump(P, u_max), env_kwargs))
         elif name == "feedback":
@@ -101,7 +117,6 @@ def cmd_evaluate(args):
         env_kwargs = {k: v for k, v in pretrained.env_kwargs(args.task).items() if k != "task"}
     results = []
     for label, pol, kw in build_policies(args.policy, args.task, env_kwargs):
-        kw = {k: v for k, v in kw.items() if k != "task"}
         results.append(evaluate(pol, args.task, env_kwargs=kw, name=label, n=args.n,
                                 periods=args.periods, seed=args.seed))
     table = format_table(results)

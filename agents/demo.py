@@ -50,32 +50,21 @@ def phase_portraits(out: str, periods: int = 1000):
 
 
 def agent_comparison(out: str, n: int = 32, periods: float = 500, seed: int = 1000):
-    from . import controllers as C
     from . import pretrained
+    from .cli import build_policies
     from .evaluate import evaluate, format_table
     from .plots import plot_comparison
 
     kw = {k: v for k, v in pretrained.env_kwargs("suppress").items() if k != "task"}
-    model = pretrained.load("suppress")
-    from dwo_env.env import make_settings
-
-    P = make_settings(task="suppress", **kw).params
-    u_max = kw.get("u_max", 0.1)
-    card = pretrained.card("suppress")
-    pyr = card.get("baselines", {}).get("pyragas", {"K": 0.05, "Kv": 0.1})
-    entries = [
-        ("agent (pretrained PPO)", model, kw),
-        ("uncontrolled", C.ZeroControl(u_max), kw),
-        ("Melnikov cancellation", C.MelnikovCancellation(P, max(u_max, P.mu)), dict(kw, u_max=max(u_max, P.mu))),
-        (f"Pyragas K={pyr['K']} Kv={pyr['Kv']}", C.DelayedFeedback(u_max, pyr["K"], pyr["Kv"]), kw),
-    ]
+    entries = build_policies(["pretrained", "zero", "cancellation", "pyragas"], "suppress", kw)
+    mu = entries[0][2].get("mu", 0.24)
     results = []
     for name, pol, ekw in entries:
         t0 = time.perf_counter()
         results.append(evaluate(pol, "suppress", env_kwargs=ekw, name=name, n=n, periods=periods, seed=seed))
         print(f"  evaluated {name} in {time.perf_counter() - t0:.1f} s")
     table = format_table(results)
-    print(f"\nsuppress at mu = {P.mu}: {n} initial conditions, {periods:g} forcing periods "
+    print(f"\nsuppress at mu = {mu}: {n} initial conditions, {periods:g} forcing periods "
           f"(mean [95% CI]; 'regular' = lambda1 < 0 and K < 0.1)")
     print(table)
     with open(os.path.join(out, "evaluation.txt"), "w") as f:

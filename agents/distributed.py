@@ -32,6 +32,16 @@ def _train_one(config: dict) -> Path:
     return Path(train(**cfg))
 
 
+def _run(fn, items, client, name, retries):
+    """``fn(item)`` for every item on ``client`` (connected here, closed if we opened it)."""
+    cl, owned = connect(client)
+    try:
+        return run_tasks(fn, [(it,) for it in items], cl, name=name, retries=retries)
+    finally:
+        if owned:
+            cl.close()
+
+
 def train_many(configs, client=None, *, retries: int | None = None) -> list[Path]:
     """Train one agent per config (``agents.train.train(**config)``); returns the run folders.
 
@@ -56,12 +66,7 @@ def train_many(configs, client=None, *, retries: int | None = None) -> list[Path
         if "callback" in c and client is not None:
             raise ValueError(f"configs[{i}] has a callback: callbacks run in the worker, pass none "
                              "on Dask")
-    cl, owned = connect(client)
-    try:
-        return run_tasks(_train_one, [(c,) for c in configs], cl, name="train", retries=retries)
-    finally:
-        if owned:
-            cl.close()
+    return _run(_train_one, configs, client, "train", retries)
 
 
 def load_run(run) -> tuple:
@@ -128,9 +133,4 @@ def evaluate_many(jobs, client=None, *, retries: int | None = None) -> list:
     for i, j in enumerate(jobs):
         if "policy" not in j:
             raise ValueError(f"jobs[{i}] has no 'policy'")
-    cl, owned = connect(client)
-    try:
-        return run_tasks(_evaluate_one, [(j,) for j in jobs], cl, name="evaluate", retries=retries)
-    finally:
-        if owned:
-            cl.close()
+    return _run(_evaluate_one, jobs, client, "evaluate", retries)
