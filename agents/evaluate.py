@@ -184,11 +184,22 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
     if periods - transient < 50:
         raise ValueError(f"periods={periods!r}, transient={transient!r}: the 0-1 test needs "
                          "periods - transient >= 50 stroboscopic samples")
+    if st.randomize:
+        raise ValueError("env_kwargs: evaluate at fixed parameters (drop 'randomize'); a "
+                         "domain-randomized agent is evaluated point by point")
     P = st.params
     pol = as_policy(policy)
     if hasattr(policy, "reset_stats"):
         policy.reset_stats()
     rec = rollout(pol, kw, n_envs=n, periods=periods, seed=seed)
+    pol_lyap = pol
+    if st.observe_params:
+        # the diagnostics build the task's observation columns; append the constant parameter
+        # columns exactly as the env does
+        ctx = st.param_obs(P)
+
+        def pol_lyap(obs, _pol=pol, _ctx=ctx):
+            return _pol(np.concatenate([obs, np.broadcast_to(_ctx, (obs.shape[0], _ctx.size))], axis=1))
     u, x, E = rec["u"][1:], rec["x"], rec["energy"]
     cps = st.control_steps_per_period
     per = {"return": rec["reward"][1:].sum(0), "u_rms": np.sqrt((u ** 2).mean(0)),
@@ -205,7 +216,7 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
         if task == "jump":
             lopts = {"command_periods": st.command_periods}
         lb = max_lyapunov_batch(P, x0, v0, transient, int(round(periods)) - transient,
-                                steps_per_period=cps * st.substeps, policy=pol, seed=seed,
+                                steps_per_period=cps * st.substeps, policy=pol_lyap, seed=seed,
                                 control_steps_per_period=cps, u_max=st.u_max, task=task,
                                 task_options=lopts or None, progress=progress) \
             if task == "suppress" else None

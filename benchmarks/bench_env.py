@@ -6,7 +6,8 @@ Rows: single-env ``step`` of DoubleWell-v0 vs Gymnasium's Pendulum-v1 (both thro
 with its default wrappers, same loop, same pre-drawn actions); the native vector env's env-steps/s
 at N = 16, 256, 4096 vs ``gym.make_vec(..., vectorization_mode="sync")`` of DoubleWell-v0, vs
 EnvPool's Pendulum-v1 (when EnvPool is installed) and vs the raw batched RK4 kernel (the ceiling:
-10 RK4 steps per env step). Medians of ``--repeats`` runs; the two cores here are shared and noisy.
+10 RK4 steps per env step); at N = 256 also the domain-randomized vector env (per-env
+parameters drawn at each reset) against the fixed-parameter one. Medians of ``--repeats`` runs; the two cores here are shared and noisy.
 """
 
 from __future__ import annotations
@@ -130,6 +131,12 @@ def main(argv=None):
         rows.append((f"vector N={N} (steps/s)", "native", f"{native:.3g}", "raw RK4 kernel (10 substeps)",
                      f"{ceiling:.3g}", f"{native / ceiling:.2f} of ceiling" + (" (target >= 0.5)" if N == 4096 else "")))
         rows.append(("", "", "", "raw kernel RK4 steps/s", f"{ceiling * 10:.3g}", ""))
+        if N == 256:
+            # domain randomization: per-env parameter rows (per-row RK4 kernel, generic powers)
+            rnd = vector_steps_per_s(lambda N: DoubleWellVectorEnv(
+                N, randomize={"mu": (0.2, 0.36), "p": (0.3, 1.0), "q": (2.3, 3.0)}), N, n, R)
+            rows.append((f"vector N={N} (steps/s)", "randomized", f"{rnd:.3g}", "native, fixed params",
+                         f"{native:.3g}", f"{rnd / native:.2f}x"))
     widths = [max(len(r[i]) for r in rows) for i in range(6)]
     head = ("measure", "ours", "value", "baseline", "value", "ratio")
     widths = [max(w, len(h)) for w, h in zip(widths, head)]

@@ -56,6 +56,12 @@ class EnvSettings:
     shaping_weight: float = 1.0
     shaping_gamma: float = 0.99
     guide_weight: float = 0.0
+    #: domain randomization: ((field, low, high), ...) in FIELDS order, drawn at every reset
+    randomize: tuple = ()
+    #: parameter fields appended to the observation (after the task's columns), in FIELDS order
+    observe_params: tuple = ()
+    #: gamma was not given: it follows q (OscillatorParams' default) when q is drawn
+    gamma_follows_q: bool = False
 
     # derived -----------------------------------------------------------------------
     @property
@@ -100,7 +106,33 @@ class EnvSettings:
             high = np.array([xb, vb, 1, 1, xb, vb], dtype=np.float32)
         else:
             high = np.array([xb, vb, 1, 1, 1], dtype=np.float32)
-        return spaces.Box(-high, high, dtype=np.float32)
+        low = -high
+        if self.observe_params:
+            ranges = {name: (lo, hi) for name, lo, hi in self.randomize}
+            fixed = {name: (getattr(self.params, name),) * 2 for name in FIELDS}
+            lo, hi = zip(*[ranges.get(name, fixed[name]) for name in self.observe_params])
+            low = np.concatenate([low, np.array(lo, dtype=np.float32)])
+            high = np.concatenate([high, np.array(hi, dtype=np.float32)])
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def draw_params(self, rng: np.random.Generator) -> OscillatorParams:
+        """Parameters of a new episode: ``params`` with the ``randomize`` fields drawn
+        uniformly (one ``rng.uniform`` per field, in FIELDS order); ``params`` itself when
+        nothing is randomized (no draw)."""
+        if not self.randomize:
+            return self.params
+        vals = {name: float(rng.uniform(lo, hi)) for name, lo, hi in self.randomize}
+        if self.gamma_follows_q and "gamma" not in vals and "q" in vals:
+            vals["gamma"] = vals["q"]
+        return self.params.replace(**vals)
+
+    def param_obs(self, params: OscillatorParams) -> np.ndarray:
+        """The float32 observation columns of ``observe_params`` for ``params``."""
+        return np.array([getattr(params, name) for name in self.observe_params], dtype=np.float32)
+
+    def for_params(self, params: OscillatorParams) -> "EnvSettings":
+        """These settings with other physical parameters (an episode's draw)."""
+        return dataclasses.replace(self, params=params)
 
 
 DEFAULT_STEPS = EnvSettings(OscillatorParams()).max_steps
@@ -109,7 +141,7 @@ DEFAULT_STEPS = EnvSettings(OscillatorParams()).max_steps
 def make_settings(**kwargs) -> EnvSettings:
     """Validate env kwargs (OscillatorParams fields and env settings) into :class:`EnvSettings`."""
     params, rest = OscillatorParams.from_kwargs(kwargs)
-    names = {f.name for f in dataclasses.fields(EnvSettings)} - {"params"}
+    names = {f.name for f in dataclasses.fields(EnvSettings)} - {"params", "gamma_follows_q"}
     unknown = set(rest) - names
     if unknown:
         raise ValueError(f"unknown DoubleWell-v0 argument(s) {sorted(unknown)}; allowed: "
@@ -140,11 +172,71 @@ def make_settings(**kwargs) -> EnvSettings:
         s["shaping_gamma"] = float(g)
     if "shaping" in s and not isinstance(s["shaping"], (bool, np.bool_)):
         raise ValueError(f"shaping={s['shaping']!r} must be True or False")
+    s["gamma_follows_q"] = "gamma" not in kwargs
+    if "randomize" in s:
+        s["randomize"] = _check_randomize(s["randomize"], params, s["gamma_follows_q"])
+    if "observe_params" in s:
+        s["observe_params"] = _check_observe(s["observe_params"])
     settings = EnvSettings(params=params, **s)
     if settings.max_steps < 1:
         raise ValueError(f"max_periods={settings.max_periods!r} gives no control step; allowed "
                          f"max_periods >= 1/control_steps_per_period")
     return settings
+
+
+#: Fields that ``randomize`` may draw (omega fixes the control interval, so it stays fixed).
+RANDOMIZABLE = ("alpha", "p", "q", "delta", "gamma", "mu")
+
+
+def _check_randomize(spec, params: OscillatorParams, gamma_follows_q: bool) -> tuple:
+    if spec is None:
+        return ()
+    if not isinstance(spec, dict):
+        raise ValueError(f"randomize={spec!r} must be a dict {{field: (low, high)}} with fields "
+                         f"from {RANDOMIZABLE}")
+    bad = set(spec) - set(RANDOMIZABLE)
+    if bad:
+        raise ValueError(f"randomize: field(s) {sorted(bad)} cannot be randomized; allowed {RANDOMIZABLE}"
+                         + (" (omega fixes the control interval)" if "omega" in bad else ""))
+    out = []
+    for name in FIELDS:
+        if name not in spec:
+            continue
+        try:
+            lo, hi = (float(b) for b in spec[name])
+        except (TypeError, ValueError):
+            raise ValueError(f"randomize[{name!r}]={spec[name]!r} must be a pair (low, high)") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"randomize[{name!r}]=({lo!r}, {hi!r}) is out of range: allowed finite "
+                             "low <= high")
+        out.append((name, lo, hi))
+    # every corner of the box must be a valid oscillator of the same kind (the conditions are
+    # monotone in each field, so the corners bound the box)
+    import itertools
+
+    for corner in itertools.product(*[(lo, hi) for _, lo, hi in out]):
+        vals = {name: val for (name, _, _), val in zip(out, corner)}
+        if gamma_follows_q and "gamma" not in vals and "q" in vals:
+            vals["gamma"] = vals["q"]
+        try:
+            P = params.replace(**vals)
+        except ValueError as err:
+            raise ValueError(f"randomize={spec!r}: the corner {vals} is not a valid oscillator: {err}") from None
+        if P.is_double_well != params.is_double_well:
+            raise ValueError(f"randomize={spec!r}: the corner {vals} is "
+                             f"{'not ' if params.is_double_well else ''}a double well, unlike the base "
+                             "parameters; allowed ranges keep delta < 0, gamma > 0, q > 2 (or all not)")
+    return tuple(out)
+
+
+def _check_observe(spec) -> tuple:
+    if spec is None:
+        return ()
+    names = (spec,) if isinstance(spec, str) else tuple(spec)
+    bad = [n for n in names if n not in FIELDS]
+    if bad:
+        raise ValueError(f"observe_params: {bad} are not parameter fields; allowed {FIELDS}")
+    return tuple(n for n in FIELDS if n in names)
 
 
 def melnikov_info(params: OscillatorParams) -> dict:
@@ -195,7 +287,8 @@ class DoubleWellEnv(gym.Env):
     convention; ``info["saturated"]`` says so); a non-finite action raises ``ValueError``.
 
     ## Observation Space
-    ``Box(float32)``; ``suppress``: shape (6,), ``jump``: shape (5,)
+    ``Box(float32)``; ``suppress``: shape (6,), ``jump``: shape (5,), plus one column per
+    ``observe_params`` field (see Domain randomization)
 
     | Num | Observation                 | Min       | Max      | Unit          |
     |-----|-----------------------------|-----------|----------|---------------|
@@ -235,6 +328,18 @@ class DoubleWellEnv(gym.Env):
     ``d = clip((H - V_b)/|V_b|, 0, 1)`` (0 at a well bottom, 1 at the barrier top): pumping,
     crossing and braking all climb Phi.
 
+    ## Domain randomization
+    ``randomize={"mu": (0.2, 0.36), "q": (2.3, 3.0), ...}`` draws the listed fields (alpha, p,
+    q, delta, gamma, mu; not omega, which fixes the control interval) uniformly at every reset,
+    from the env's ``np_random`` after the initial state (so seeding is reproducible and the
+    vector env, which draws per env, agrees bitwise with single envs). When gamma is not given it
+    follows a drawn q, as in :class:`~dwo_env.params.OscillatorParams`. Every corner of the box
+    must be a valid oscillator of the base's kind (double well or not). ``env.params``,
+    ``info["mu_c"]`` and ``info["mu_ratio"]`` are the episode's. ``observe_params=("mu", ...)``
+    appends those fields' values (float32, in FIELDS order) to the observation, bounded by their
+    ranges (or fixed at their value when not randomized): a context for the policy, and the way
+    to evaluate a randomized agent at one point (same layout, fixed values).
+
     ## Safety cost
     ``info["cost"]`` (safety-gymnasium convention: 1 for an unsafe step, else 0; 1 on
     termination). suppress: the state left the potential well, ``H(x, v) >= 0`` (at or above the
@@ -255,7 +360,8 @@ class DoubleWellEnv(gym.Env):
     ``substeps`` (10), ``max_periods`` (100), ``x_bound`` (10), ``v_bound`` (10), ``init_x`` (1.5),
     ``init_v`` (1.0), ``effort_weight`` (task default), ``command_periods`` (jump, 10),
     ``termination_penalty`` (10), ``shaping`` (False), ``shaping_weight`` (1), ``shaping_gamma``
-    (0.99), ``guide_weight`` (jump, 0), ``render_mode`` (None, "rgb_array", "human").
+    (0.99), ``guide_weight`` (jump, 0), ``randomize`` (None), ``observe_params`` (()),
+    ``render_mode`` (None, "rgb_array", "human").
 
     >>> import gymnasium as gym, dwo_env
     >>> env = gym.make("DoubleWell-v0", task="suppress", mu=0.24)
@@ -282,10 +388,7 @@ class DoubleWellEnv(gym.Env):
         self.dt = st.dt
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = st.observation_space()
-        # kernel arguments, packed once
-        P = st.params.as_array()
-        pm, qm = dynamics.modes(P)
-        self._cfg = tasks.pack_cfg(st, P, pm, qm)
+        self._set_params(st.params)
         self._state = np.zeros(tasks.STATE_LEN)
         self._buf = np.zeros((2, st.control_steps_per_period))
         self._obs_high = self.observation_space.high.astype(np.float64)
@@ -295,9 +398,17 @@ class DoubleWellEnv(gym.Env):
         self._k = None  # None until reset
         self._trail: list[tuple[float, float]] = []
         self._fig = None
-        self._melnikov = melnikov_info(st.params)
 
     # ------------------------------------------------------------------ helpers
+    def _set_params(self, params: OscillatorParams):
+        """Pack the kernel arguments for ``params`` (at init, and at each reset when randomized)."""
+        self.params = params
+        P = params.as_array()
+        pm, qm = dynamics.modes(P)
+        self._cfg = tasks.pack_cfg(self.settings.for_params(params), P, pm, qm)
+        self._pobs = self.settings.param_obs(params) if self.settings.observe_params else None
+        self._melnikov = melnikov_info(params)
+
     @property
     def t(self) -> float:
         """Current time ``t0 + k*dt``."""
@@ -316,6 +427,8 @@ class DoubleWellEnv(gym.Env):
         super().reset(seed=seed)
         st = self.settings
         x0, v0, target0 = tasks.draw_initial(self.np_random, st.init_x, st.init_v)
+        if st.randomize:
+            self._set_params(st.draw_params(self.np_random))
         t0 = 0.0
         if options:
             unknown = set(options) - set(_RESET_OPTIONS)
@@ -341,7 +454,9 @@ class DoubleWellEnv(gym.Env):
         c, s = self._state[2], self._state[3]
         hi = self._obs_high
         o = (x0, v0, c, s, target) if self._jump else (x0, v0, c, s, x0, v0)
-        obs = np.clip(np.array(o), -hi, hi).astype(np.float32)
+        obs = np.clip(np.array(o), -hi[:len(o)], hi[:len(o)]).astype(np.float32)
+        if self._pobs is not None:
+            obs = np.concatenate([obs, self._pobs])
         if self.render_mode == "human":
             self.render()
         return obs, self._info(x0, v0, 0.0, False, H, target)
@@ -361,6 +476,8 @@ class DoubleWellEnv(gym.Env):
         else:
             a, u, sat = check_action(action, self.u_max)
         obs, x, v, r, H, cost, status, target = tasks.step_packed(a, self._state, self._cfg, self._buf)
+        if self._pobs is not None:
+            obs = np.concatenate([obs, self._pobs])
         self._x = x
         self._v = v
         self._k += 1

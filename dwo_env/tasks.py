@@ -59,6 +59,8 @@ __all__ = [
     "pre_step_batch",
     "draw_initial",
     "target_at",
+    "energy_batch",
+    "energy_rows",
 ]
 
 TASKS = {"suppress": 0, "jump": 1}
@@ -240,6 +242,15 @@ def step_packed(a, state, cfg, buf):
 
 
 @njit(cache=True)
+def energy_rows(x, v, Pn, qmn):
+    """``H(x_i, v_i)`` with per-env parameter rows ``Pn`` (N, 7) and modes ``qmn`` (N,)."""
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        out[i] = _energy(x[i], v[i], Pn[i, 3], Pn[i, 4], Pn[i, 2], qmn[i])
+    return out
+
+
+@njit(cache=True)
 def energy_batch(x, v, delta, gamma, q, qm):
     """``H(x_i, v_i)`` for arrays (same operations as the step kernels; ``qm`` the power mode of q - 1)."""
     out = np.empty(x.shape[0])
@@ -285,19 +296,22 @@ def pre_step_batch(actions, u_max, x, v, x_old, v_old, a, u, sat):
 
 
 @njit(cache=True)
-def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, P, qm, buf_x, buf_v, target0, t0, dt,
-                    command_steps, sc, H_out, r_out, cost_out, status_out, target_out, obs_out,
+def post_step_batch(task, x_old, v_old, x, v, c, s, k, a, Pn, qmn, buf_x, buf_v, target0, t0, dt,
+                    command_steps, scn, H_out, r_out, cost_out, status_out, target_out, obs_out,
                     t_out, well_out):
     """Task part of a vector-env step, after the batched RK4 kernel moved ``x, v, c, s`` in place.
 
-    ``k`` (control steps since reset) is incremented; ``buf_x, buf_v`` have shape
-    ``(control_steps_per_period, N)``. Fills energy, reward, status, the new target, the
-    observations, the time and the well (sgn x).
+    Per-env rows: ``Pn`` (N, 7) parameters, ``qmn`` (N,) power modes of q - 1, ``scn`` (N, len
+    SC_FIELDS) task scales (rows differ only with domain randomization). ``k`` (control steps
+    since reset) is incremented; ``buf_x, buf_v`` have shape ``(control_steps_per_period, N)``.
+    Fills energy, reward, status, the new target, the observations (first OBS_DIM columns), the
+    time and the well (sgn x).
     """
-    delta, gamma, q = P[3], P[4], P[2]
-    x_bound, v_bound = sc[3], sc[4]
     m = buf_x.shape[0]
     for i in range(x.shape[0]):
+        delta, gamma, q, qm = Pn[i, 3], Pn[i, 4], Pn[i, 2], qmn[i]
+        sc = scn[i]
+        x_bound, v_bound = sc[3], sc[4]
         ki = k[i]
         j = (ki + 1) % m
         xd = buf_x[j, i]

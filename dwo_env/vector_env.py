@@ -79,12 +79,17 @@ class DoubleWellVectorEnv(VectorEnv):
         self._P = st.params.as_array()
         self._pm, self._qm = dynamics.modes(self._P)
         self._kernel = dynamics.batch_kernel(self._pm, self._qm)
-        self._sc = tasks.pack_scales(st)
-        self._melnikov = {}
-        for key, val in melnikov_info(st.params).items():
-            arr = np.full(N, val)
-            arr.flags.writeable = False
-            self._melnikov[key] = arr
+        # per-env rows (identical unless randomized: then each reset redraws its env's row and
+        # the step uses the per-row RK4 kernel)
+        self._randomized = bool(st.randomize)
+        self._Pn = np.tile(self._P, (N, 1))
+        self._pmn = np.full(N, self._pm, dtype=np.int64)
+        self._qmn = np.full(N, self._qm, dtype=np.int64)
+        self._scn = np.tile(tasks.pack_scales(st), (N, 1))
+        self._pobs = np.tile(st.param_obs(st.params), (N, 1)) if st.observe_params else None
+        self._melnikov = {key: np.full(N, val) for key, val in melnikov_info(st.params).items()}
+        for arr in self._melnikov.values():
+            arr.flags.writeable = self._randomized
         # state (structure of arrays)
         self._x = np.zeros(N)
         self._v = np.zeros(N)
@@ -118,6 +123,9 @@ class DoubleWellVectorEnv(VectorEnv):
         st = self.settings
         draws = np.array([tasks.draw_initial(self._rngs[i], st.init_x, st.init_v) for i in idx])
         x0, v0, tg0 = draws[:, 0], draws[:, 1], draws[:, 2]
+        if self._randomized:
+            for i in idx:
+                self._set_row(i, st.draw_params(self._rngs[i]))
         t0 = np.zeros(len(idx))
         if options:
             unknown = set(options) - set(_RESET_OPTIONS)
@@ -136,6 +144,20 @@ class DoubleWellVectorEnv(VectorEnv):
         self._t0[idx] = t0
         self._target0[idx] = tg0
 
+    def _set_row(self, i: int, params):
+        """Env ``i`` gets the parameters ``params`` (a randomized episode's draw)."""
+        P = params.as_array()
+        self._Pn[i] = P
+        self._pmn[i], self._qmn[i] = dynamics.modes(P)
+        self._scn[i] = tasks.pack_scales(self.settings.for_params(params))
+        if self._pobs is not None:
+            self._pobs[i] = self.settings.param_obs(params)
+        for key, val in melnikov_info(params).items():
+            self._melnikov[key][i] = val
+
+    def _with_params(self, obs: np.ndarray) -> np.ndarray:
+        return obs if self._pobs is None else np.concatenate([obs, self._pobs], axis=1)
+
     def _obs_all(self) -> np.ndarray:
         st = self.settings
         obs = np.empty((self.num_envs, tasks.OBS_DIM[self.task]), dtype=np.float32)
@@ -145,7 +167,7 @@ class DoubleWellVectorEnv(VectorEnv):
         cols = np.arange(self.num_envs)
         tasks.write_obs(st.task_code, self._x, self._v, self._c, self._s, self._buf_x[j, cols],
                         self._buf_v[j, cols], tg, st.x_bound, st.v_bound, obs)
-        return obs
+        return self._with_params(obs)
 
     def _infos(self, u, sat, H, target, status=None, t=None, well=None) -> dict[str, Any]:
         x = self._x
@@ -157,7 +179,8 @@ class DoubleWellVectorEnv(VectorEnv):
                  "saturated": sat, "energy": H, "well": well, "in_well": H < 0.0}
         if self.task == "jump":
             infos["target_well"] = target.astype(np.int64)
-        infos.update(self._melnikov)
+        infos.update({key: val.copy() for key, val in self._melnikov.items()} if self._randomized
+                     else self._melnikov)
         for key in list(infos):
             infos["_" + key] = self._all
         if status is not None and status.any():
@@ -169,8 +192,7 @@ class DoubleWellVectorEnv(VectorEnv):
         return infos
 
     def _energy(self):
-        P = self.params
-        return tasks.energy_batch(self._x, self._v, P.delta, P.gamma, P.q, self._qm)
+        return tasks.energy_rows(self._x, self._v, self._Pn, self._qmn)
 
     def _targets_now(self):
         st = self.settings
@@ -204,15 +226,20 @@ class DoubleWellVectorEnv(VectorEnv):
         sat = np.empty(N, dtype=bool)
         if tasks.pre_step_batch(acts, self.u_max, self._x, self._v, x_old, v_old, a, u, sat):
             raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
-        self._kernel(self._x, self._v, self._c, self._s, u, st.h, st.substeps, self._P, self._pm, self._qm)
+        if self._randomized:
+            dynamics.rk4_batch_rows(self._x, self._v, self._c, self._s, u, st.h, st.substeps,
+                                    self._Pn, self._pmn, self._qmn)
+        else:
+            self._kernel(self._x, self._v, self._c, self._s, u, st.h, st.substeps, self._P, self._pm, self._qm)
         H, r, target, t, cost = np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N)
         status = np.empty(N, dtype=np.int64)
         well = np.empty(N, dtype=np.int64)
         obs = np.empty((N, tasks.OBS_DIM[self.task]), dtype=np.float32)
         tasks.post_step_batch(st.task_code, x_old, v_old, self._x, self._v, self._c, self._s,
-                              self._k, a, self._P, self._qm, self._buf_x, self._buf_v, self._target0, self._t0,
-                              self.dt, st.command_steps, self._sc, H, r, cost, status, target, obs, t,
-                              well)
+                              self._k, a, self._Pn, self._qmn, self._buf_x, self._buf_v, self._target0,
+                              self._t0, self.dt, st.command_steps, self._scn, H, r, cost, status, target,
+                              obs, t, well)
+        obs = self._with_params(obs)
         terminated = status != 0
         truncated = self._k >= self.max_steps
         infos = self._infos(u, sat, H, target, status, t, well)
@@ -256,6 +283,9 @@ class DoubleWellVectorEnv(VectorEnv):
         infos["u"][idx] = 0.0
         infos["saturated"] = infos["saturated"].copy()
         infos["saturated"][idx] = False
+        if self._randomized:  # the new episodes' parameters
+            for key, val in self._melnikov.items():
+                infos[key][idx] = val[idx]  # infos hold copies
 
     def close_extras(self, **kwargs):
         pass

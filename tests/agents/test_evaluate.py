@@ -81,3 +81,31 @@ def test_pretrained_agents_load_with_their_kwargs():
             assert info["target_well"] in (-1, 1) and info["well"] in (-1, 0, 1)
     with pytest.raises(ValueError, match="no pretrained"):
         pretrained.card("hover")
+
+
+def test_observed_parameters_reach_the_policy_in_rollout_and_diagnostics():
+    """A policy reading the observed mu column scores exactly as one with mu built in."""
+    import numpy as np
+
+    from agents.evaluate import evaluate
+
+    mu = 0.24
+
+    def with_ctx(obs):
+        assert obs.shape[1] == 7
+        return -8.0 * obs[:, 6:7] * obs[:, 1:2]
+
+    def plain(obs):
+        assert obs.shape[1] == 6
+        return -8.0 * np.float32(mu) * obs[:, 1:2]
+
+    kw = dict(mu=mu, u_max=0.1)
+    a = evaluate(with_ctx, "suppress", env_kwargs={**kw, "observe_params": ("mu",)}, n=3, periods=60,
+                 transient=10, seed=2)
+    b = evaluate(plain, "suppress", env_kwargs=kw, n=3, periods=60, transient=10, seed=2)
+    for key in ("return", "u_rms", "K", "lambda1"):
+        assert np.array_equal(a.per_ic[key], b.per_ic[key]), key
+    assert a.metrics["u_rms"] > 0
+    with pytest.raises(ValueError, match="randomize"):
+        evaluate(plain, "suppress", env_kwargs={**kw, "randomize": {"mu": (0.2, 0.3)}}, n=2, periods=60,
+                 transient=10)
