@@ -42,14 +42,14 @@ def cmd_train(args):
     if args.evaluate:
         import stable_baselines3 as sb3
 
-        from .evaluate import evaluate, format_table
+        from .evaluate import evaluate, evaluation_kwargs, format_table
         from .train import load_hyperparams
 
         hp = load_hyperparams(args.algo, args.task)
         hp["env_kwargs"].update(env_kwargs)
         cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[args.algo]
         model = cls.load(run / "model.zip", device="cpu")
-        res = evaluate(model, args.task, env_kwargs=hp["env_kwargs"], name=run.name)
+        res = evaluate(model, args.task, env_kwargs=evaluation_kwargs(hp["env_kwargs"]), name=run.name)
         table = format_table([res])
         print(table)
         (run / "evaluation.txt").write_text(table + "\n")
@@ -68,11 +68,12 @@ def _tuned_pyragas() -> tuple[float, float]:
 
 def build_policies(names, task, env_kwargs):
     """``[(label, policy, env_kwargs)]`` by name: pretrained, zero, cancellation, pyragas, pump,
-    feedback, run:DIR. ``pyragas`` uses the gains tuned for the shipped suppress agent's card
+    pump-coast, feedback, run:DIR. ``pyragas`` uses the gains tuned for the shipped suppress agent's card
     (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
     from dwo_env.env import make_settings
 
     from . import controllers as C
+    from .evaluate import evaluation_kwargs
 
     st = make_settings(task=task, **env_kwargs)
     P, u_max = st.params, st.u_max
@@ -82,14 +83,18 @@ def build_policies(names, task, env_kwargs):
             from . import pretrained
 
             # evaluated on the unshaped task
-            kw = {k: v for k, v in pretrained.env_kwargs(task).items()
-                  if k not in ("task", "shaping", "shaping_weight", "shaping_gamma")}
+            kw = evaluation_kwargs(pretrained.env_kwargs(task))
             out.append((f"agent (pretrained {pretrained.card(task)['algo'].upper()})", pretrained.load(task), kw))
         elif name.startswith("run:"):
             import stable_baselines3 as sb3
+            import yaml
 
             d = Path(name[4:])
-            out.append((d.name, sb3.PPO.load(d / "model.zip", device="cpu"), env_kwargs))
+            cfg = yaml.safe_load((d / "config.yml").read_text()) if (d / "config.yml").exists() else {}
+            cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[cfg.get("algo", "ppo")]
+            # the run's observation layout (observe_params), evaluated at the requested point
+            obs_kw = {k: v for k, v in (cfg.get("env_kwargs") or {}).items() if k == "observe_params"}
+            out.append((d.name, cls.load(d / "model.zip", device="cpu"), {**env_kwargs, **obs_kw}))
         elif name == "zero":
             out.append(("uncontrolled", C.ZeroControl(u_max), env_kwargs))
         elif name == "cancellation":
@@ -100,6 +105,8 @@ def build_policies(names, task, env_kwargs):
             out.append((f"Pyragas K={K} Kv={Kv}", C.DelayedFeedback(u_max, K, Kv), env_kwargs))
         elif name == "pump":
             out.append(("energy pump", C.EnergyPump(P, u_max), env_kwargs))
+        elif name == "pump-coast":
+            out.append(("energy pump (coast)", C.EnergyPump(P, u_max, hold="coast"), env_kwargs))
         elif name == "feedback":
             out.append(("linear feedback", C.LinearFeedback(P, u_max), env_kwargs))
         else:

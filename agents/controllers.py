@@ -259,19 +259,27 @@ class EnergyPump(Controller):
     * wrong well: ``u = u_max sgn(v)`` (dH/dt = v*u > 0 from the control) until the trajectory
       crosses x = 0 toward the target;
     * target side with ``H > H_capture``: brake, ``u = -u_max sgn(v)``;
-    * captured (``H <= H_capture``): PD hold ``u = -kp (x - target*x_b) - kd v``.
+    * captured (``H <= H_capture``): ``hold="pd"`` (default) ``u = -kp (x - target*x_b) - kd v``;
+      ``hold="coast"``: u = 0 (in the regular one-well regime the forcing alone keeps the
+      oscillator in the well, so holding is free; with the default ``H_capture = -0.01`` of
+      the coasting variant it also switches faster, as it keeps the energy the PD hold damps).
     """
 
     tasks = ("jump",)
 
     def __init__(self, params: OscillatorParams, u_max: float, H_capture: float | None = None,
-                 kp: float = 0.5, kd: float = 0.5):
+                 kp: float = 0.5, kd: float = 0.5, hold: str = "pd"):
         super().__init__(u_max)
+        if hold not in ("pd", "coast"):
+            raise ValueError(f"hold={hold!r}: allowed 'pd' or 'coast'")
         self.params = params
         self.x_b = params.well_bottom
         V_b = float(params.potential(self.x_b))
-        self.H_capture = 0.5 * V_b if H_capture is None else float(H_capture)
-        self.kp, self.kd = float(kp), float(kd)
+        if H_capture is None:
+            H_capture = 0.5 * V_b if hold == "pd" else -0.01
+        self.H_capture = float(H_capture)
+        self.hold = hold
+        self.kp, self.kd = (float(kp), float(kd)) if hold == "pd" else (0.0, 0.0)
 
     def force(self, obs):
         x, v, target = obs[:, 0], obs[:, 1], obs[:, 4]
@@ -284,4 +292,5 @@ class EnergyPump(Controller):
         return np.where(~right_side, pump, np.where(H > self.H_capture, brake, hold))
 
     def describe(self):
-        return {"u_max": self.u_max, "H_capture": self.H_capture, "kp": self.kp, "kd": self.kd}
+        return {"u_max": self.u_max, "H_capture": self.H_capture, "hold": self.hold, "kp": self.kp,
+                "kd": self.kd}

@@ -37,7 +37,8 @@ from dwo_env.env import make_settings
 
 from .rollout import rollout
 
-__all__ = ["evaluate", "EvalResult", "format_table", "wilson_interval", "command_stats", "K_TOL"]
+__all__ = ["evaluate", "EvalResult", "format_table", "wilson_interval", "command_stats", "K_TOL",
+           "evaluation_kwargs"]
 
 #: Relative spread below which a stroboscopic series is constant for the 0-1 test.
 K_TOL = 1e-6
@@ -118,6 +119,19 @@ def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
                     efforts.append(float(np.sum(u[start:start + first[i] + 1, i] ** 2) * dt))
     return {"commands": total, "met": met, "n_trivial": trivial,
             "switch_times": np.array(times), "switch_efforts": np.array(efforts)}
+
+
+#: Training-only env kwargs: the reward shaping and the parameter randomization.
+TRAINING_ONLY = ("task", "shaping", "shaping_weight", "shaping_gamma", "randomize")
+
+
+def evaluation_kwargs(train_kwargs: dict, **point) -> dict:
+    """The env kwargs to evaluate an agent trained with ``train_kwargs``: the unshaped task at
+    fixed parameters (``randomize`` dropped; the base values, or ``point``'s, are used), keeping
+    its observation layout (``observe_params``) and everything else."""
+    kw = {k: v for k, v in train_kwargs.items() if k not in TRAINING_ONLY}
+    kw.update(point)
+    return kw
 
 
 def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, name: str = "policy",

@@ -1,11 +1,12 @@
 """Ship a trained run as ``agents/pretrained/{task}.zip`` with its metadata and model card.
 
-    python scripts/package_pretrained.py RUN_DIR --task suppress [--baselines-json FILE]
+    python scripts/package_pretrained.py RUN_DIR --task suppress [--name suppress_dr] [--extra FILE]
 
 Copies ``RUN_DIR/model.zip``, evaluates the model with :func:`agents.evaluate.evaluate`
 (32 initial conditions, 500 periods, seed 1000) next to the baselines, and writes
-``{task}.json`` (algo, env_kwargs, hyperparameters, steps, seed, wall time, evaluation) and the
-model card ``{task}.md``.
+``{name}.json`` (algo, env_kwargs, hyperparameters, steps, seed, wall time, evaluation) and the
+model card ``{name}.md`` (``name`` defaults to the task). A domain-randomized run is evaluated at
+its base parameters (see :func:`agents.evaluate.evaluation_kwargs`).
 """
 
 from __future__ import annotations
@@ -24,22 +25,24 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run")
     ap.add_argument("--task", required=True, choices=("suppress", "jump"))
+    ap.add_argument("--name", default=None, help="file stem under agents/pretrained (default: the task)")
     ap.add_argument("--extra", default=None, help="JSON file merged into the metadata (baselines, history)")
     args = ap.parse_args(argv)
     import stable_baselines3 as sb3
 
-    from agents.evaluate import evaluate, format_table
+    from agents.evaluate import evaluate, evaluation_kwargs, format_table
 
     run = Path(args.run)
+    name = args.name or args.task
     cfg = yaml.safe_load((run / "config.yml").read_text())
     info = json.loads((run / "args.json").read_text())
     env_kwargs = dict(cfg["env_kwargs"])
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[cfg["algo"]]
     model = cls.load(run / "model.zip", device="cpu")
-    ekw = {k: v for k, v in env_kwargs.items() if k not in ("task", "shaping", "shaping_weight")}
+    ekw = evaluation_kwargs(env_kwargs)
     res = evaluate(model, args.task, env_kwargs=ekw, name=f"{cfg['algo']} {args.task}", n=32, periods=500, seed=1000)
     table = format_table([res])
-    meta = {"algo": cfg["algo"], "task": args.task, "env_kwargs": env_kwargs,
+    meta = {"algo": cfg["algo"], "task": args.task, "name": name, "env_kwargs": env_kwargs,
             "hyperparams": {k: v for k, v in cfg.items() if k not in ("env_kwargs", "algo", "task")},
             "n_timesteps": info["n_timesteps"], "seed": info["seed"], "wall_s": info["wall_s"],
             "source_run": run.name, "evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000,
@@ -47,9 +50,9 @@ def main(argv=None):
     if args.extra:
         meta.update(json.loads(Path(args.extra).read_text()))
     OUT.mkdir(parents=True, exist_ok=True)
-    shutil.copy(run / "model.zip", OUT / f"{args.task}.zip")
-    (OUT / f"{args.task}.json").write_text(json.dumps(meta, indent=2, default=float))
-    card = [f"# Pretrained `{args.task}` agent ({cfg['algo'].upper()})", "",
+    shutil.copy(run / "model.zip", OUT / f"{name}.zip")
+    (OUT / f"{name}.json").write_text(json.dumps(meta, indent=2, default=float))
+    card = [f"# Pretrained `{name}` agent ({cfg['algo'].upper()}, task `{args.task}`)", "",
             f"* Task: `{args.task}`; trained with `gym.make(\"DoubleWell-v0\", **env_kwargs)`,",
             f"  env_kwargs = `{env_kwargs}`",
             f"* Steps: {info['n_timesteps']:,}; seed {info['seed']}; wall time {info['wall_s']:.0f} s "
@@ -60,9 +63,9 @@ def main(argv=None):
             "```", table, "```", ""]
     if "history" in meta:
         card += ["## How it was obtained", "", meta["history"], ""]
-    (OUT / f"{args.task}.md").write_text("\n".join(card))
+    (OUT / f"{name}.md").write_text("\n".join(card))
     print(table)
-    print(f"wrote {OUT}/{args.task}.zip, .json, .md")
+    print(f"wrote {OUT}/{name}.zip, .json, .md")
 
 
 if __name__ == "__main__":

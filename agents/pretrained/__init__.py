@@ -5,8 +5,11 @@
     kwargs = pretrained.env_kwargs("suppress")   # the exact gym.make kwargs it was trained with
     env = gym.make("DoubleWell-v0", **kwargs)
 
-Each ``{task}.zip`` (SB3) has a ``{task}.json`` (algo, env_kwargs, training settings,
-evaluation) and a model card ``{task}.md``.
+Each ``{name}.zip`` (SB3) has a ``{name}.json`` (algo, task, env_kwargs, training settings,
+evaluation) and a model card ``{name}.md``. Names: ``suppress``, ``jump`` (the single-point
+agents of the paper case) and ``suppress_dr`` (domain-randomized over mu, p, q; it observes
+them: evaluate it at a point with ``agents.evaluate.evaluation_kwargs(env_kwargs("suppress_dr"),
+mu=..)``).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ _DIR = Path(__file__).parent
 
 
 def available() -> list[str]:
-    """Tasks with a shipped agent."""
+    """Names of the shipped agents."""
     return sorted(p.stem for p in _DIR.glob("*.zip"))
 
 

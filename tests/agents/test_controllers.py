@@ -69,9 +69,10 @@ def test_resonant_harmonic_tuning_on_the_controlled_melnikov_function():
         np.testing.assert_allclose(h.force(obs), h.state_time_policy()(t * 0, t * 0, t), atol=1e-12)
 
 
-def test_energy_pump_switches_wells_in_regular_regime():
+@pytest.mark.parametrize("hold", ["pd", "coast"])
+def test_energy_pump_switches_wells_in_regular_regime(hold):
     Pj = P.replace(mu=0.05)
-    ctrl = C.EnergyPump(Pj, 0.1)
+    ctrl = C.EnergyPump(Pj, 0.1, hold=hold)
     out = rollout(ctrl, dict(task="jump", mu=0.05, u_max=0.1, command_periods=10), n_envs=8,
                   periods=40, seed=0, x0=Pj.well_bottom, v0=0.0, target_well=-1)
     x, E, tg = out["x"], out["energy"], out["target"]
@@ -80,6 +81,9 @@ def test_energy_pump_switches_wells_in_regular_regime():
     assert not inside[0].any()
     assert inside[199].all() and inside[399].all()  # end of the first two commands (20 steps/period)
     assert (np.abs(out["u"]) <= 0.1 + 1e-12).all()
+    if hold == "coast":  # captured below H_capture: no force at all
+        held = inside[1:] & (E[:-1] <= ctrl.H_capture) & (np.sign(x[:-1]) == tg[1:])
+        assert held.sum() > 100 and (out["u"][1:][held] == 0).all()
 
 
 def test_delayed_feedback_vanishes_on_a_periodic_orbit():

@@ -69,11 +69,13 @@ def test_pretrained_agents_load_with_their_kwargs():
     from agents import pretrained
 
     assert set(pretrained.available()) >= {"suppress", "jump"}
-    for task in ("suppress", "jump"):
-        model = pretrained.load(task)
-        kw = pretrained.env_kwargs(task)
+    for name in pretrained.available():
+        task = pretrained.card(name)["task"]
+        model = pretrained.load(name)
+        kw = pretrained.env_kwargs(name)
         env = gym.make("DoubleWell-v0", **kw)
         obs, info = env.reset(seed=0)
+        assert obs.shape == model.observation_space.shape
         a, _ = model.predict(obs, deterministic=True)
         assert env.action_space.contains(a.astype(np.float32))
         _, _, _, _, info = env.step(a)
