@@ -24,7 +24,7 @@ import numpy as np
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 ALGOS = ("ppo", "sac", "td3")
 
-__all__ = ["load_hyperparams", "train", "make_model", "ALGOS"]
+__all__ = ["load_hyperparams", "train", "make_model", "widen_inputs", "ALGOS"]
 
 
 def _hp_key(task: str) -> str:
@@ -105,7 +105,9 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
         Passed to ``model.learn``.
     init_model : path, optional
         Start from this saved model's weights (fine-tuning, e.g. a curriculum over effort
-        weights or ``u_max``); recorded in the config.
+        weights or ``u_max``); recorded in the config. A model with fewer observation columns
+        (no ``observe_params``) is widened by :func:`widen_inputs` (zero weights on the new
+        columns: the same policy to start with).
     torch_threads : int
         ``torch.set_num_threads``; 1 by default (default threading made PPO ~20x slower on the
         shared 2-core machine).
@@ -133,7 +135,11 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
         import stable_baselines3 as sb3
 
         cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
-        model.set_parameters(cls.load(init_model, device="cpu").get_parameters())
+        src = cls.load(init_model, device="cpu")
+        if src.observation_space.shape == model.observation_space.shape:
+            model.set_parameters(src.get_parameters())
+        else:
+            widen_inputs(src.policy, model.policy)
         hp["init_model"] = str(init_model)
     model.set_logger(configure(str(run), ["csv"] + (["tensorboard"] if tensorboard else [])))
     import yaml
@@ -150,6 +156,31 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
                                                "steps_per_s": n_timesteps / wall}, indent=2))
     venv.close()
     return run
+
+
+def widen_inputs(src_policy, dst_policy) -> None:
+    """Copy ``src_policy``'s weights into ``dst_policy`` whose observations have extra trailing
+    columns (e.g. ``observe_params``): the new input columns get zero weights, so ``dst``
+    computes exactly ``src``'s outputs on the old columns (a warm start for a domain-randomized
+    agent from a single-point one). Every other tensor must have the same shape."""
+    import torch
+
+    src, dst = src_policy.state_dict(), dst_policy.state_dict()
+    if set(src) != set(dst):
+        raise ValueError(f"policies differ in structure: {sorted(set(src) ^ set(dst))}")
+    out = {}
+    for key, d in dst.items():
+        w = src[key]
+        if w.shape == d.shape:
+            out[key] = w.clone()
+        elif w.ndim == 2 and w.shape[0] == d.shape[0] and w.shape[1] < d.shape[1]:
+            new = torch.zeros_like(d)
+            new[:, : w.shape[1]] = w
+            out[key] = new
+        else:
+            raise ValueError(f"{key}: cannot widen {tuple(w.shape)} to {tuple(d.shape)} (only the "
+                             "input columns of a first layer may grow)")
+    dst_policy.load_state_dict(out)
 
 
 def learning_curve(run: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:

@@ -1,12 +1,15 @@
+# rl-zoo3 style: keyed by env id; env_kwargs map 1:1 to DoubleWell-v0's arguments.
+# SAC on the native vector env: 16 envs, one gradient step per vector step (16 transitions),
+# so a run is limited by the updates (~2-3k env steps/s here), not by the env.
 DoubleWell-v0:
-  n_envs: 4
-  n_timesteps: !!float 1e5
+  n_envs: 16
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   learning_rate: !!float 3e-4
-  buffer_size: 300000
+  buffer_size: 1000000
   batch_size: 256
-  learning_starts: 2000
-  gamma: 0.99
+  learning_starts: 10000
+  gamma: 0.995
   tau: 0.005
   train_freq: 1
   gradient_steps: 1
@@ -16,15 +19,16 @@ DoubleWell-v0:
     mu: 0.24
     u_max: 0.1
     max_periods: 50
+    effort_weight: 3.0
 
 DoubleWell-v0-jump:
-  n_envs: 4
-  n_timesteps: !!float 1e5
+  n_envs: 16
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   learning_rate: !!float 3e-4
-  buffer_size: 300000
+  buffer_size: 1000000
   batch_size: 256
-  learning_starts: 2000
+  learning_starts: 10000
   gamma: 0.99
   tau: 0.005
   train_freq: 1
@@ -35,3 +39,6 @@ DoubleWell-v0-jump:
     mu: 0.05
     u_max: 0.1
     max_periods: 50
+    command_periods: 10
+    shaping: true
+    shaping_weight: 5.0

@@ -66,3 +66,28 @@ def test_rl_zoo3_entry_point(tmp_path):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "ppo" / "DoubleWell-v0_1" / "DoubleWell-v0.zip").exists()
+
+
+def test_widen_inputs_keeps_the_policy_on_old_columns():
+    import numpy as np
+    import stable_baselines3 as sb3
+
+    from agents.train import widen_inputs
+    from dwo_env.vector_env import make_sb3_vec_env
+
+    small = sb3.PPO("MlpPolicy", make_sb3_vec_env(2, seed=0, task="suppress"), seed=0, device="cpu")
+    big = sb3.PPO("MlpPolicy", make_sb3_vec_env(2, seed=0, task="suppress", observe_params=("mu", "q")),
+                  seed=1, device="cpu")
+    obs = np.random.default_rng(0).uniform(-1, 1, (5, 6)).astype(np.float32)
+    wide = np.concatenate([obs, np.random.default_rng(1).uniform(0, 3, (5, 2)).astype(np.float32)], 1)
+    before = big.predict(wide, deterministic=True)[0]
+    widen_inputs(small.policy, big.policy)
+    a_small = small.predict(obs, deterministic=True)[0]
+    a_big = big.predict(wide, deterministic=True)[0]
+    assert not np.allclose(before, a_small)  # the copy changed something
+    np.testing.assert_allclose(a_small, a_big, rtol=0, atol=1e-6)
+    v_small = small.policy.predict_values(small.policy.obs_to_tensor(obs)[0])
+    v_big = big.policy.predict_values(big.policy.obs_to_tensor(wide)[0])
+    np.testing.assert_allclose(v_small.detach().numpy(), v_big.detach().numpy(), rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match="cannot widen"):
+        widen_inputs(big.policy, small.policy)
