@@ -2,6 +2,7 @@
 
     dwo train --algo ppo --task suppress --seed 0 [--timesteps 4e6] [--env-kwargs mu:0.24 ...]
     dwo evaluate --task suppress --policy pretrained zero cancellation pyragas [--n 32] [--out DIR]
+    dwo evaluate --task suppress --policy pretrained:suppress_dr pyragas --env-kwargs mu:0.35
     dwo figures [--out figures]
     dwo bench
 """
@@ -67,8 +68,9 @@ def _tuned_pyragas() -> tuple[float, float]:
 
 
 def build_policies(names, task, env_kwargs):
-    """``[(label, policy, env_kwargs)]`` by name: pretrained, zero, cancellation, pyragas, pump,
-    pump-coast, feedback, run:DIR. ``pyragas`` uses the gains tuned for the shipped suppress agent's card
+    """``[(label, policy, env_kwargs)]`` by name: pretrained, pretrained:NAME, zero, cancellation,
+    pyragas, pump, pump-coast, feedback, run:DIR; a jump name with ``+coast`` appended is wrapped
+    in :class:`~agents.controllers.CoastingHold`. ``pyragas`` uses the gains tuned for the shipped suppress agent's card
     (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
     from dwo_env.env import make_settings
 
@@ -79,12 +81,26 @@ def build_policies(names, task, env_kwargs):
     P, u_max = st.params, st.u_max
     out = []
     for name in names:
+        if name.endswith("+coast"):
+            if task != "jump":
+                raise SystemExit(f"{name!r}: the coasting hold is for task jump")
+            for label, pol, kw in build_policies([name[: -len("+coast")]], task, env_kwargs):
+                st_kw = make_settings(task=task, **kw)
+                out.append((f"{label} + coasting hold", C.CoastingHold(pol, st_kw.params, st_kw.u_max), kw))
+            continue
         if name == "pretrained":
             from . import pretrained
 
             # evaluated on the unshaped task
-            kw = evaluation_kwargs(pretrained.env_kwargs(task))
+            kw = evaluation_kwargs(pretrained.env_kwargs(task), **env_kwargs)
             out.append((f"agent (pretrained {pretrained.card(task)['algo'].upper()})", pretrained.load(task), kw))
+        elif name.startswith("pretrained:"):
+            from . import pretrained
+
+            # a named shipped agent (e.g. the domain-randomized suppress_dr) at the requested point
+            which = name.split(":", 1)[1]
+            kw = evaluation_kwargs(pretrained.env_kwargs(which), **env_kwargs)
+            out.append((f"agent ({which})", pretrained.load(which), kw))
         elif name.startswith("run:"):
             import stable_baselines3 as sb3
             import yaml
@@ -115,13 +131,13 @@ def build_policies(names, task, env_kwargs):
 
 
 def cmd_evaluate(args):
-    from .evaluate import evaluate, format_table
+    from .evaluate import evaluate, evaluation_kwargs, format_table
 
     env_kwargs = _kv(args.env_kwargs)
     if "pretrained" in args.policy and not env_kwargs:
         from . import pretrained
 
-        env_kwargs = {k: v for k, v in pretrained.env_kwargs(args.task).items() if k != "task"}
+        env_kwargs = evaluation_kwargs(pretrained.env_kwargs(args.task))
     results = []
     for label, pol, kw in build_policies(args.policy, args.task, env_kwargs):
         results.append(evaluate(pol, args.task, env_kwargs=kw, name=label, n=args.n,

@@ -21,7 +21,9 @@ Controllers
 * :class:`DelayedFeedback`: Pyragas ``u = K (x(t-T) - x) + Kv (v(t-T) - v)``.
 * :class:`LinearFeedback`: ``u = -kp (x - w*x_b) - kd v`` toward the well bottom ``w*x_b``.
 * :class:`EnergyPump` (jump): pump energy ``u = u_max sgn(v)`` until the barrier is crossed
-  toward the commanded well, then brake ``u = -u_max sgn(v)`` until captured, then hold (PD).
+  toward the commanded well, then brake ``u = -u_max sgn(v)`` until captured, then hold (PD,
+  or coast: u = 0).
+* :class:`CoastingHold` (jump): any jump policy with u = 0 once captured (a deployment layer).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ __all__ = [
     "DelayedFeedback",
     "LinearFeedback",
     "EnergyPump",
+    "CoastingHold",
 ]
 
 
@@ -294,3 +297,38 @@ class EnergyPump(Controller):
     def describe(self):
         return {"u_max": self.u_max, "H_capture": self.H_capture, "hold": self.hold, "kp": self.kp,
                 "kd": self.kd}
+
+
+class CoastingHold(Controller):
+    """A jump policy with a coasting hold: ``policy``'s action, except u = 0 once captured.
+
+    Wraps any jump policy (SB3 model, controller, callable on ``obs[n, 5]``). When the state is
+    captured in the commanded well below ``H_hold`` (``sgn x = target`` and ``H(x, v) <
+    H_hold``) the force is 0; otherwise the wrapped policy acts. In the regular one-well regime
+    the forcing alone keeps a captured oscillator in its well, so this removes the effort RL
+    agents keep spending on holding (the effort term is ~1e-3 of the return's scale and drowns in
+    the value estimates' error; see docs/agents.md). A deployment layer, not a trained behaviour:
+    tables report the bare agent next to it.
+    """
+
+    tasks = ("jump",)
+
+    def __init__(self, policy, params: OscillatorParams, u_max: float, H_hold: float = -0.01):
+        super().__init__(u_max)
+        from analysis.policies import as_policy
+
+        if not (math.isfinite(H_hold) and H_hold < 0):
+            raise ValueError(f"H_hold={H_hold!r} is out of range: allowed H_hold < 0 (below the barrier)")
+        self.policy = as_policy(policy)
+        self.params = params
+        self.H_hold = float(H_hold)
+
+    def force(self, obs):
+        a = np.asarray(self.policy(obs.astype(np.float32)), dtype=np.float64).reshape(len(obs))
+        a = np.clip(a, -1.0, 1.0)  # the env's clipping; saturation is the wrapped policy's
+        x, v, target = obs[:, 0], obs[:, 1], obs[:, 4]
+        hold = (x * target > 0) & (self.params.energy(x, v) < self.H_hold)
+        return np.where(hold, 0.0, self.u_max * a)
+
+    def describe(self):
+        return {"u_max": self.u_max, "H_hold": self.H_hold}

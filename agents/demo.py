@@ -52,10 +52,10 @@ def phase_portraits(out: str, periods: int = 1000):
 def agent_comparison(out: str, n: int = 32, periods: float = 500, seed: int = 1000):
     from . import pretrained
     from .cli import build_policies
-    from .evaluate import evaluate, format_table
+    from .evaluate import evaluate, evaluation_kwargs, format_table
     from .plots import plot_comparison
 
-    kw = {k: v for k, v in pretrained.env_kwargs("suppress").items() if k != "task"}
+    kw = evaluation_kwargs(pretrained.env_kwargs("suppress"))
     entries = build_policies(["pretrained", "zero", "cancellation", "pyragas"], "suppress", kw)
     mu = entries[0][2].get("mu", 0.24)
     results = []

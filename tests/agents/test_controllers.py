@@ -90,3 +90,20 @@ def test_delayed_feedback_vanishes_on_a_periodic_orbit():
     ctrl = C.DelayedFeedback(0.1, 0.3, 0.2)
     obs = np.array([[0.3, 0.2, 1, 0, 0.3, 0.2]], np.float32)
     assert ctrl(obs)[0, 0] == 0.0
+
+
+def test_coasting_hold_zeroes_the_force_only_when_captured():
+    Pj = P.replace(mu=0.05)
+    ones = lambda obs: np.ones((len(obs), 1), np.float32)  # noqa: E731
+    ctrl = C.CoastingHold(ones, Pj, 0.1, H_hold=-0.01)
+    xb = Pj.well_bottom
+    obs = np.array([[xb, 0.0, 1, 0, 1],       # captured in the commanded well: coast
+                    [xb, 0.0, 1, 0, -1],      # wrong well: the policy acts
+                    [0.3, 0.75, 1, 0, 1],     # commanded side but above H_hold: the policy acts
+                    [-xb, 0.0, 1, 0, -1]], np.float32)
+    assert Pj.energy(0.3, 0.75) > -0.01
+    np.testing.assert_array_equal(ctrl(obs)[:, 0], [0.0, 1.0, 1.0, 0.0])
+    a, _ = ctrl.predict(obs[1])
+    assert a.shape == (1,) and a[0] == 1.0
+    with pytest.raises(ValueError, match="H_hold"):
+        C.CoastingHold(ones, Pj, 0.1, H_hold=0.01)
