@@ -56,6 +56,7 @@ class EnvSettings:
     shaping_weight: float = 1.0
     shaping_gamma: float = 0.99
     guide_weight: float = 0.0
+    hold_effort_weight: float | None = None
     #: domain randomization: ((field, low, high), ...) in FIELDS order, drawn at every reset
     randomize: tuple = ()
     #: parameter fields appended to the observation (after the task's columns), in FIELDS order
@@ -91,6 +92,11 @@ class EnvSettings:
         if self.effort_weight is None:
             return tasks.TASK_DEFAULTS[self.task]["effort_weight"]
         return self.effort_weight
+
+    @property
+    def hold_effort(self) -> float:
+        """Effort weight of a jump step that ends captured in the target well."""
+        return self.effort if self.hold_effort_weight is None else self.hold_effort_weight
 
     @property
     def x_scale(self) -> float:
@@ -163,8 +169,9 @@ def make_settings(**kwargs) -> EnvSettings:
     for name in ("control_steps_per_period", "substeps"):
         if name in s:
             s[name] = _positive(name, s[name], integer=True)
-    if s.get("effort_weight") is not None:
-        s["effort_weight"] = _positive("effort_weight", s["effort_weight"], allow_zero=True)
+    for name in ("effort_weight", "hold_effort_weight"):
+        if s.get(name) is not None:
+            s[name] = _positive(name, s[name], allow_zero=True)
     if "shaping_gamma" in s:
         g = s["shaping_gamma"]
         if not (isinstance(g, (int, float, np.floating)) and 0.0 < float(g) <= 1.0):
@@ -304,7 +311,9 @@ class DoubleWellEnv(gym.Env):
     ## Rewards
     See :mod:`dwo_env.tasks`. ``suppress``: ``-|state - state(t-T)|^2/x_max^2 - effort_weight*a^2``
     (period-1 motion costs nothing but the control). ``jump``: ``1[captured in the target well]
-    - guide_weight*(x/x_b - target)^2 - effort_weight*a^2`` (guide_weight 0 by default).
+    - guide_weight*(x/x_b - target)^2 - effort_weight*a^2`` (guide_weight 0 by default;
+    ``hold_effort_weight``, default effort_weight, replaces effort_weight on steps that end
+    captured in the target well).
     ``-termination_penalty`` on termination.
 
     ## Starting State
@@ -360,7 +369,8 @@ class DoubleWellEnv(gym.Env):
     ``substeps`` (10), ``max_periods`` (100), ``x_bound`` (10), ``v_bound`` (10), ``init_x`` (1.5),
     ``init_v`` (1.0), ``effort_weight`` (task default), ``command_periods`` (jump, 10),
     ``termination_penalty`` (10), ``shaping`` (False), ``shaping_weight`` (1), ``shaping_gamma``
-    (0.99), ``guide_weight`` (jump, 0), ``randomize`` (None), ``observe_params`` (()),
+    (0.99), ``guide_weight`` (jump, 0), ``hold_effort_weight`` (jump, effort_weight),
+    ``randomize`` (None), ``observe_params`` (()),
     ``render_mode`` (None, "rgb_array", "human").
 
     >>> import gymnasium as gym, dwo_env

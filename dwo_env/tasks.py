@@ -21,11 +21,13 @@ Tasks
     Drive the oscillator into the commanded well ``target`` in {-1, +1} (in the observation)
     and keep it there; the command flips every ``command_periods`` forcing periods. Reward
 
-        r = 1[sgn(x) = target and H(x, v) < 0] - guide_weight * (x/x_b - target)^2 - effort_weight * a^2
+        r = 1[sgn(x) = target and H(x, v) < 0] - guide_weight * (x/x_b - target)^2 - w * a^2
 
     with ``x_b`` the well bottom (1 when the system has no double well) and ``H`` the
     unperturbed energy (the barrier top is H = 0): the first term pays for being captured in
-    the target well, the second (off by default) is a positional guide toward it. The guide
+    the target well, the second (off by default) is a positional guide toward it. The effort
+    weight ``w`` is ``effort_weight``, or ``hold_effort_weight`` (default: the same) for a step
+    that ends captured in the target well: holding can be priced apart from switching. The guide
     has a trap: with ``u_max`` below the largest static restoring force, leaning statically
     toward the barrier pays more than swinging (pumping energy); the energy-based shaping
     (``shaping=True``) rewards the swing instead.
@@ -96,7 +98,7 @@ def _clip(y, hi):
 
 #: Layout of the task-scale array ``sc`` shared by both kernels (see :func:`pack_scales`).
 SC_FIELDS = ("x_scale", "x_b", "effort_w", "x_bound", "v_bound", "penalty", "V_b", "x_max",
-             "safety", "shape_w", "shape_gamma", "guide_w")
+             "safety", "shape_w", "shape_gamma", "guide_w", "hold_effort_w")
 
 
 @njit(cache=True, inline="always")
@@ -147,7 +149,8 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma,
     else:
         inside = 1.0 if (x * target > 0.0 and H < 0.0) else 0.0
         e = x / x_b - target
-        r = inside - sc[11] * e * e - effort_w * a * a
+        w = sc[12] if inside == 1.0 else effort_w
+        r = inside - sc[11] * e * e - w * a * a
     if sc[9] != 0.0:
         H_old = _energy(x_old, v_old, delta, gamma, q, qm)
         r += sc[10] * _potential_phi(task, x, v, H, target_new, sc) - \
@@ -183,7 +186,8 @@ def pack_scales(settings) -> np.ndarray:
     vals = {"x_scale": st.x_scale, "x_b": st.x_b, "effort_w": st.effort, "x_bound": st.x_bound,
             "v_bound": st.v_bound, "penalty": st.termination_penalty, "V_b": V_b, "x_max": x_max,
             "safety": 1.0 if dw else 0.0, "shape_w": st.shaping_weight if st.shaping else 0.0,
-            "shape_gamma": st.shaping_gamma, "guide_w": st.guide_weight}
+            "shape_gamma": st.shaping_gamma, "guide_w": st.guide_weight,
+            "hold_effort_w": st.hold_effort}
     return np.array([vals[k] for k in SC_FIELDS], dtype=np.float64)
 
 

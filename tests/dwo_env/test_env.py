@@ -282,3 +282,25 @@ def test_shaping_is_potential_based(task):
     phiT = _potential_phi(code, i1["x"], i1["v"], i1["energy"], tgT, sc)
     assert diff == pytest.approx(phiT - phi0, abs=1e-9)
     assert abs(diff) > 0 or phi0 == phiT
+
+
+def test_hold_effort_weight_prices_captured_steps():
+    from dwo_env.vector_env import DoubleWellVectorEnv
+
+    kw = dict(task="jump", mu=0.05, effort_weight=0.1, hold_effort_weight=2.0)
+    env = DoubleWellEnv(**kw)
+    xb = env.params.well_bottom
+    env.reset(options={"x0": xb, "v0": 0.0, "target_well": 1})  # captured in the target well
+    _, r, *_ , info = env.step(np.array([0.5], np.float32))
+    assert info["in_well"] and info["well"] == 1
+    assert r == pytest.approx(1.0 - 2.0 * 0.25)
+    env.reset(options={"x0": -xb, "v0": 0.0, "target_well": 1})  # wrong well: switching effort
+    _, r, *_ = env.step(np.array([0.5], np.float32))
+    assert r == pytest.approx(-0.1 * 0.25)
+    venv = DoubleWellVectorEnv(2, **kw)
+    venv.reset(options={"x0": np.array([xb, -xb]), "v0": 0.0, "target_well": 1})
+    _, rv, *_ = venv.step(np.full((2, 1), 0.5, np.float32))
+    np.testing.assert_allclose(rv, [1.0 - 0.5, -0.025])
+    assert DoubleWellEnv(task="jump").settings.hold_effort == DoubleWellEnv(task="jump").settings.effort
+    with pytest.raises(ValueError, match="hold_effort_weight"):
+        DoubleWellEnv(task="jump", hold_effort_weight=-1.0)
