@@ -18,6 +18,9 @@ The paper case at mu = 0.05 (regular, one well). Prints, and writes as JSON:
    pumping: the largest H found and whether any sequence crosses. A search, not a proof.
 5. Precharged starts: from the outer turning point at energy H0 (v = 0) and every forcing
    phase, the fraction of phases from which greedy pumping crosses within 5 periods.
+6. Holds that try to keep the oscillator charged for the next command: energy regulation toward
+   H_hold (pumping or braking along sgn v) and a feed-forward force at the forcing frequency
+   (every phase): the energy band each reaches.
 """
 
 from __future__ import annotations
@@ -157,6 +160,32 @@ def main(argv=None):
         print(f"   H0 = {P.energy(x0, 0.0):+.4f}: crosses within 5 periods from {ok.mean():.0%} of "
               f"phases (median {med} periods)")
     report["precharged"] = pre
+
+    # 6. holds that try to keep the oscillator charged (u_max = 0.05, 60 periods from the bottom)
+    print("6. charged holds in the left well (u_max = 0.05, last 10 of 60 periods):")
+    holds6 = {}
+    n6 = 16
+    env = _venv(n6, 0.05)
+    phis = np.linspace(0, 2 * np.pi, n6, endpoint=False)
+    for kind in ("energy regulation", "forcing-locked"):
+        obs, _ = env.reset(seed=0, options={"x0": np.full(n6, -P.well_bottom), "v0": np.zeros(n6),
+                                            "target_well": np.full(n6, -1)})
+        Hs = []
+        for _ in range(60 * STEPS):
+            x, v, c, s_ = obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3]
+            if kind == "energy regulation":  # toward H_hold in [-0.04, -0.005], pumping or braking
+                H_hold = np.linspace(-0.04, -0.005, n6)
+                a = np.clip(50.0 * (H_hold - P.energy(x, v)), -1, 1) * np.where(v >= 0, 1.0, -1.0)
+            else:  # feed-forward at the forcing frequency, full amplitude, every phase
+                a = -(c * np.cos(phis) - s_ * np.sin(phis))
+            obs, _, _, _, info = env.step(a[:, None].astype(np.float32))
+            Hs.append(info["energy"])
+        Hs = np.array(Hs[-10 * STEPS:])
+        holds6[kind] = {"H_min": float(Hs.min()), "H_max_best": float(Hs.max(0).max()),
+                        "H_min_of_best": float(Hs.min(0)[int(np.argmax(Hs.max(0)))])}
+        print(f"   {kind}: the best setting swings between H = {holds6[kind]['H_min_of_best']:.3f} "
+              f"and {holds6[kind]['H_max_best']:.3f}")
+    report["charged_holds"] = holds6
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "jump_feasibility.json").write_text(json.dumps(report, indent=2, default=float))
