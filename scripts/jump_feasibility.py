@@ -21,6 +21,9 @@ The paper case at mu = 0.05 (regular, one well). Prints, and writes as JSON:
 6. Holds that try to keep the oscillator charged for the next command: energy regulation toward
    H_hold (pumping or braking along sgn v) and a feed-forward force at the forcing frequency
    (every phase): the energy band each reaches.
+7. Pumps in the evaluation's protocol (a crude bang-bang one and :class:`EnergyPump` with both
+   holds): the fraction of switch commands reached within 5 periods, held to the next command
+   or not.
 """
 
 from __future__ import annotations
@@ -186,6 +189,42 @@ def main(argv=None):
         print(f"   {kind}: the best setting swings between H = {holds6[kind]['H_min_of_best']:.3f} "
               f"and {holds6[kind]['H_max_best']:.3f}")
     report["charged_holds"] = holds6
+
+    # 7. pumps in the evaluation's protocol: commands reached within 5 periods, held or not
+    from agents.controllers import EnergyPump
+    from agents.evaluate import command_stats
+    from agents.rollout import rollout
+
+    def crude(obs):  # bang-bang pumping unless captured in the commanded well
+        x, v, tg = obs[:, 0], obs[:, 1], obs[:, 4]
+        inside = (x * tg > 0) & (P.energy(x, v) < 0)
+        return np.where(inside, 0.0, np.where(v >= 0, 1.0, -1.0))[:, None].astype(np.float32)
+
+    print("7. pumps at u_max = 0.05 (32 command sequences, 200 periods, commands every 10):")
+    pumps = {}
+    for name, pol in (("crude bang-bang", crude), ("pump, PD hold", EnergyPump(P, 0.05)),
+                      ("pump, coasting hold", EnergyPump(P, 0.05, hold="coast"))):
+        rec = rollout(pol, dict(task="jump", mu=MU, u_max=0.05, command_periods=10), n_envs=32,
+                      periods=200, seed=1000)
+        x, E, tg = rec["x"], rec["energy"], rec["target"]
+        held = command_stats(x, E, tg, STEPS, 10 * STEPS, 5.0)
+        inside = (np.sign(x) == tg) & (E < 0)
+        reached = total = 0
+        for start in range(0, x.shape[0] - 1, 10 * STEPS):
+            if start + 10 * STEPS > x.shape[0] - 1:
+                break
+            t0 = tg[start]
+            for i in range(x.shape[1]):
+                if np.sign(x[start, i]) == t0[i] and E[start, i] < 0:
+                    continue  # not a switch command
+                total += 1
+                seg = (np.sign(x[start + 1:start + 5 * STEPS + 1, i]) == t0[i]) & (E[start + 1:start + 5 * STEPS + 1, i] < 0)
+                reached += bool(seg.any())
+        pumps[name] = {"commands": total, "reached_within_5": reached / total,
+                       "reached_and_held": held["met"] / held["commands"]}
+        print(f"   {name}: {total} switch commands, reached within 5 periods {reached / total:.1%}, "
+              f"reached and held {held['met'] / held['commands']:.1%}")
+    report["pumps"] = pumps
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "jump_feasibility.json").write_text(json.dumps(report, indent=2, default=float))
