@@ -70,8 +70,8 @@ def _tuned_pyragas() -> tuple[float, float]:
 def build_policies(names, task, env_kwargs):
     """``[(label, policy, env_kwargs)]`` by name: pretrained, pretrained:NAME, zero, cancellation,
     pyragas, pump, pump-coast, feedback, run:DIR; a jump name with ``+coast`` appended is wrapped
-    in :class:`~agents.controllers.CoastingHold`. ``pyragas`` uses the gains tuned for the shipped suppress agent's card
-    (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
+    in :class:`~agents.controllers.CoastingHold`. ``pyragas`` uses the gains tuned for the shipped
+    suppress agent's card (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
     from dwo_env.env import make_settings
 
     from . import controllers as C

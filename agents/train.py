@@ -162,9 +162,15 @@ def widen_inputs(src_policy, dst_policy) -> None:
     """Copy ``src_policy``'s weights into ``dst_policy`` whose observations have extra trailing
     columns (e.g. ``observe_params``): the new input columns get zero weights, so ``dst``
     computes exactly ``src``'s outputs on the old columns (a warm start for a domain-randomized
-    agent from a single-point one). Every other tensor must have the same shape."""
+    agent from a single-point one). Every other tensor must have the same shape. Only for PPO's
+    actor-critic policies, whose first layers read the observation alone (SAC and TD3 critics
+    read (observation, action), so the new columns would not be the last ones)."""
     import torch
+    from stable_baselines3.common.policies import ActorCriticPolicy
 
+    for pol in (src_policy, dst_policy):
+        if not isinstance(pol, ActorCriticPolicy):
+            raise ValueError(f"widen_inputs needs actor-critic (PPO) policies, got {type(pol).__name__}")
     src, dst = src_policy.state_dict(), dst_policy.state_dict()
     if set(src) != set(dst):
         raise ValueError(f"policies differ in structure: {sorted(set(src) ^ set(dst))}")

@@ -91,3 +91,16 @@ def test_widen_inputs_keeps_the_policy_on_old_columns():
     np.testing.assert_allclose(v_small.detach().numpy(), v_big.detach().numpy(), rtol=0, atol=1e-6)
     with pytest.raises(ValueError, match="cannot widen"):
         widen_inputs(big.policy, small.policy)
+
+
+def test_widen_inputs_refuses_sac():
+    import stable_baselines3 as sb3
+
+    from agents.train import widen_inputs
+    from dwo_env.vector_env import make_sb3_vec_env
+
+    kw = dict(learning_starts=10, buffer_size=100, device="cpu")
+    small = sb3.SAC("MlpPolicy", make_sb3_vec_env(1, seed=0, task="suppress"), **kw)
+    big = sb3.SAC("MlpPolicy", make_sb3_vec_env(1, seed=0, task="suppress", observe_params="mu"), **kw)
+    with pytest.raises(ValueError, match="actor-critic"):
+        widen_inputs(small.policy, big.policy)
