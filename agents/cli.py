@@ -41,15 +41,12 @@ def cmd_train(args):
                 command="dwo " + " ".join(sys.argv[1:]))
     print(f"run folder: {run}")
     if args.evaluate:
-        import stable_baselines3 as sb3
-
         from .evaluate import evaluate, evaluation_kwargs, format_table
-        from .train import load_hyperparams
+        from .train import algo_class, load_hyperparams
 
         hp = load_hyperparams(args.algo, args.task)
         hp["env_kwargs"].update(env_kwargs)
-        cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[args.algo]
-        model = cls.load(run / "model.zip", device="cpu")
+        model = algo_class(args.algo).load(run / "model.zip", device="cpu")
         res = evaluate(model, args.task, env_kwargs=evaluation_kwargs(hp["env_kwargs"]), name=run.name)
         table = format_table([res])
         print(table)
@@ -88,29 +85,22 @@ def build_policies(names, task, env_kwargs):
                 st_kw = make_settings(task=task, **kw)
                 out.append((f"{label} + coasting hold", C.CoastingHold(pol, st_kw.params, st_kw.u_max), kw))
             continue
-        if name == "pretrained":
+        if name == "pretrained" or name.startswith("pretrained:"):
             from . import pretrained
 
-            # evaluated on the unshaped task
-            kw = evaluation_kwargs(pretrained.env_kwargs(task), **env_kwargs)
-            out.append((f"agent (pretrained {pretrained.card(task)['algo'].upper()})", pretrained.load(task), kw))
-        elif name.startswith("pretrained:"):
-            from . import pretrained
-
-            # a named shipped agent (e.g. the domain-randomized suppress_dr) at the requested point
-            which = name.split(":", 1)[1]
+            # a shipped agent (the task's, or a named one such as suppress_dr) on the unshaped
+            # task at the requested point
+            which = task if name == "pretrained" else name.split(":", 1)[1]
+            label = f"pretrained {pretrained.card(which)['algo'].upper()}" if name == "pretrained" else which
             kw = evaluation_kwargs(pretrained.env_kwargs(which), **env_kwargs)
-            out.append((f"agent ({which})", pretrained.load(which), kw))
+            out.append((f"agent ({label})", pretrained.load(which), kw))
         elif name.startswith("run:"):
-            import stable_baselines3 as sb3
-            import yaml
+            from .distributed import load_run
 
-            d = Path(name[4:])
-            cfg = yaml.safe_load((d / "config.yml").read_text()) if (d / "config.yml").exists() else {}
-            cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[cfg.get("algo", "ppo")]
+            model, run_kw, label = load_run(name[4:])
             # the run's observation layout (observe_params), evaluated at the requested point
-            obs_kw = {k: v for k, v in (cfg.get("env_kwargs") or {}).items() if k == "observe_params"}
-            out.append((d.name, cls.load(d / "model.zip", device="cpu"), {**env_kwargs, **obs_kw}))
+            obs_kw = {k: v for k, v in run_kw.items() if k == "observe_params"}
+            out.append((label, model, {**env_kwargs, **obs_kw}))
         elif name == "zero":
             out.append(("uncontrolled", C.ZeroControl(u_max), env_kwargs))
         elif name == "cancellation":

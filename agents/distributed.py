@@ -72,13 +72,13 @@ def train_many(configs, client=None, *, retries: int | None = None) -> list[Path
 def load_run(run) -> tuple:
     """``(model, env_kwargs, name)`` of a run folder written by :func:`agents.train.train`."""
     import yaml
-    import stable_baselines3 as sb3
+
+    from .train import algo_class
 
     run = Path(run)
     cfg = yaml.safe_load((run / "config.yml").read_text())
-    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[cfg["algo"]]
     kw = {k: v for k, v in dict(cfg.get("env_kwargs") or {}).items() if k != "task"}
-    return cls.load(run / "model.zip", device="cpu"), kw, run.name
+    return algo_class(cfg["algo"]).load(run / "model.zip", device="cpu"), kw, run.name
 
 
 def _resolve(job: dict):

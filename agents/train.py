@@ -24,7 +24,16 @@ import numpy as np
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 ALGOS = ("ppo", "sac", "td3")
 
-__all__ = ["load_hyperparams", "train", "make_model", "widen_inputs", "ALGOS"]
+__all__ = ["load_hyperparams", "train", "make_model", "widen_inputs", "algo_class", "ALGOS"]
+
+
+def algo_class(algo: str):
+    """The stable-baselines3 class of ``algo`` ("ppo", "sac" or "td3")."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo={algo!r}: allowed {ALGOS}")
+    import stable_baselines3 as sb3
+
+    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
 def _hp_key(task: str) -> str:
@@ -59,9 +68,7 @@ def _policy_kwargs(spec):
 
 def make_model(algo: str, hp: dict, venv, seed: int, tensorboard_log: str | None = None):
     """Build the SB3 model for ``algo`` with hyperparameters ``hp`` on ``venv`` (CPU)."""
-    import stable_baselines3 as sb3
-
-    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+    cls = algo_class(algo)
     skip = {"n_envs", "n_timesteps", "env_kwargs", "policy", "policy_kwargs", "normalize"}
     kwargs = {k: v for k, v in hp.items() if k not in skip}
     return cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", verbose=0,
@@ -132,10 +139,7 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
     venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed, **hp["env_kwargs"]))
     model = make_model(algo, hp, venv, seed, str(run / "tb") if tensorboard else None)
     if init_model is not None:
-        import stable_baselines3 as sb3
-
-        cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
-        src = cls.load(init_model, device="cpu")
+        src = algo_class(algo).load(init_model, device="cpu")
         if src.observation_space.shape == model.observation_space.shape:
             model.set_parameters(src.get_parameters())
         else:

@@ -25,9 +25,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     from agents import controllers as C
     from agents import pretrained
-    from agents.evaluate import evaluate, format_table
-
-    from agents.evaluate import evaluation_kwargs
+    from agents.evaluate import evaluate, evaluation_kwargs, format_table
 
     base = evaluation_kwargs(pretrained.env_kwargs("suppress"))
     model = pretrained.load("suppress")
@@ -35,11 +33,9 @@ def main(argv=None):
     if args.dr and args.dr in pretrained.available():
         dr = (pretrained.load(args.dr), pretrained.env_kwargs(args.dr))
     elif args.dr and Path(args.dr, "model.zip").exists():
-        import stable_baselines3 as sb3
-        import yaml
+        from agents.distributed import load_run
 
-        cfg = yaml.safe_load(Path(args.dr, "config.yml").read_text())
-        dr = (sb3.PPO.load(Path(args.dr, "model.zip"), device="cpu"), cfg["env_kwargs"])
+        dr = load_run(args.dr)[:2]
     pyr = pretrained.card("suppress")["baselines"]["pyragas"]
     points = [("mu=0.21", {"mu": 0.21}), ("mu=0.24", {"mu": 0.24}), ("mu=0.30", {"mu": 0.30}),
               ("mu=0.35", {"mu": 0.35}), ("Duffing q=4 p=1 mu=0.24", {"mu": 0.24, "q": 4.0, "p": 1.0})]

@@ -28,17 +28,15 @@ def main(argv=None):
     ap.add_argument("--name", default=None, help="file stem under agents/pretrained (default: the task)")
     ap.add_argument("--extra", default=None, help="JSON file merged into the metadata (baselines, history)")
     args = ap.parse_args(argv)
-    import stable_baselines3 as sb3
-
     from agents.evaluate import evaluate, evaluation_kwargs, format_table
+    from agents.train import algo_class
 
     run = Path(args.run)
     name = args.name or args.task
     cfg = yaml.safe_load((run / "config.yml").read_text())
     info = json.loads((run / "args.json").read_text())
     env_kwargs = dict(cfg["env_kwargs"])
-    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[cfg["algo"]]
-    model = cls.load(run / "model.zip", device="cpu")
+    model = algo_class(cfg["algo"]).load(run / "model.zip", device="cpu")
     ekw = evaluation_kwargs(env_kwargs)
     res = evaluate(model, args.task, env_kwargs=ekw, name=f"{cfg['algo']} {args.task}", n=32, periods=500, seed=1000)
     table = format_table([res])

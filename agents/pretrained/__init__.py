@@ -42,8 +42,6 @@ def env_kwargs(task: str) -> dict:
 
 def load(task: str):
     """The SB3 model for ``task`` (CPU)."""
-    import stable_baselines3 as sb3
+    from ..train import algo_class
 
-    meta = card(task)
-    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[meta["algo"]]
-    return cls.load(_DIR / f"{task}.zip", device="cpu")
+    return algo_class(card(task)["algo"]).load(_DIR / f"{task}.zip", device="cpu")
