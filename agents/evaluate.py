@@ -90,13 +90,14 @@ def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
     commanded well (sgn x = target and H < 0) from some step within ``within_periods`` periods of
     the command's start until the command's end. Only switch commands count (the state is not in
     the commanded well when the command starts); the others are reported as ``n_trivial``.
-    With ``u`` (shape (steps, n), the force of each step) and ``dt``, ``switch_efforts`` holds
+    ``reached`` counts the switch commands whose well was entered within ``within_periods``,
+    held to the command's end or not. With ``u`` (shape (steps, n), the force of each step) and ``dt``, ``switch_efforts`` holds
     ``int u^2 dt`` from the command's start to the capture, per met command.
     """
     n_steps = x.shape[0] - 1
     captured = energy < 0
     sx = np.sign(x)
-    met, times, trivial, total, efforts = 0, [], 0, 0, []
+    met, reached, times, trivial, total, efforts = 0, 0, [], 0, 0, []
     limit = int(round(within_periods * steps_per_period))
     for start in range(0, n_steps, command_steps):
         end = min(start + command_steps, n_steps)
@@ -112,12 +113,13 @@ def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
                 trivial += 1  # already in the commanded well: not a switch command
                 continue
             total += 1
+            reached += bool(seg[:limit, i].any())
             if 0 <= first[i] < limit:
                 met += 1
                 times.append((first[i] + 1) / steps_per_period)
                 if u is not None:
                     efforts.append(float(np.sum(u[start:start + first[i] + 1, i] ** 2) * dt))
-    return {"commands": total, "met": met, "n_trivial": trivial,
+    return {"commands": total, "met": met, "reached": reached, "n_trivial": trivial,
             "switch_times": np.array(times), "switch_efforts": np.array(efforts)}
 
 

@@ -207,23 +207,12 @@ def main(argv=None):
         rec = rollout(pol, dict(task="jump", mu=MU, u_max=0.05, command_periods=10), n_envs=32,
                       periods=200, seed=1000)
         x, E, tg = rec["x"], rec["energy"], rec["target"]
-        held = command_stats(x, E, tg, STEPS, 10 * STEPS, 5.0)
-        inside = (np.sign(x) == tg) & (E < 0)
-        reached = total = 0
-        for start in range(0, x.shape[0] - 1, 10 * STEPS):
-            if start + 10 * STEPS > x.shape[0] - 1:
-                break
-            t0 = tg[start]
-            for i in range(x.shape[1]):
-                if np.sign(x[start, i]) == t0[i] and E[start, i] < 0:
-                    continue  # not a switch command
-                total += 1
-                seg = (np.sign(x[start + 1:start + 5 * STEPS + 1, i]) == t0[i]) & (E[start + 1:start + 5 * STEPS + 1, i] < 0)
-                reached += bool(seg.any())
-        pumps[name] = {"commands": total, "reached_within_5": reached / total,
-                       "reached_and_held": held["met"] / held["commands"]}
-        print(f"   {name}: {total} switch commands, reached within 5 periods {reached / total:.1%}, "
-              f"reached and held {held['met'] / held['commands']:.1%}")
+        cs = command_stats(x, E, tg, STEPS, 10 * STEPS, 5.0)
+        total = cs["commands"]
+        pumps[name] = {"commands": total, "reached_within_5": cs["reached"] / total,
+                       "reached_and_held": cs["met"] / total}
+        print(f"   {name}: {total} switch commands, reached within 5 periods {cs['reached'] / total:.1%}, "
+              f"reached and held {cs['met'] / total:.1%}")
     report["pumps"] = pumps
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -46,6 +46,12 @@ def test_command_stats_counts_switches():
     # env 0: both commands are switches, met after 2 steps (0.5 periods); env 1: first is a
     # switch never met, second is trivial
     assert cs["commands"] == 3 and cs["met"] == 2 and cs["n_trivial"] == 1
+    assert cs["reached"] == 2
+    # entered within the window but left again before the command's end: reached, not met
+    x_left = x.copy()
+    x_left[6, 0] = -1.0
+    cs_left = command_stats(x_left, E, target, spp, cmd, within_periods=1.0)
+    assert cs_left["reached"] == 2 and cs_left["met"] == 1
     np.testing.assert_allclose(cs["switch_times"], [0.5, 0.5])
     np.testing.assert_allclose(cs["switch_efforts"], [1.0, 1.0])
 
