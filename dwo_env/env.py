@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from typing import Any
 
@@ -219,8 +220,6 @@ def _check_randomize(spec, params: OscillatorParams, gamma_follows_q: bool) -> t
         out.append((name, lo, hi))
     # every corner of the box must be a valid oscillator of the same kind (the conditions are
     # monotone in each field, so the corners bound the box)
-    import itertools
-
     for corner in itertools.product(*[(lo, hi) for _, lo, hi in out]):
         vals = {name: val for (name, _, _), val in zip(out, corner)}
         if gamma_follows_q and "gamma" not in vals and "q" in vals:
