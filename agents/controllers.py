@@ -24,6 +24,10 @@ Controllers
   toward the commanded well, then brake ``u = -u_max sgn(v)`` until captured, then hold (PD,
   or coast: u = 0).
 * :class:`CoastingHold` (jump): any jump policy with u = 0 once captured (a deployment layer).
+* :class:`OGY` (suppress): Ott-Grebogi-Yorke control of an unstable periodic orbit, in its
+  per-control-interval form (periodic LQR along the orbit), switched on only near the orbit:
+  non-invasive, the force vanishes once the orbit is reached.
+* :class:`OGYLock` (suppress): any policy far from the orbit, the OGY law near it.
 """
 
 from __future__ import annotations
@@ -43,6 +47,8 @@ __all__ = [
     "LinearFeedback",
     "EnergyPump",
     "CoastingHold",
+    "OGY",
+    "OGYLock",
 ]
 
 
@@ -332,3 +338,172 @@ class CoastingHold(Controller):
 
     def describe(self):
         return {"u_max": self.u_max, "H_hold": self.H_hold}
+
+
+class OGY(Controller):
+    """OGY chaos control of an unstable periodic orbit (UPO), per control interval.
+
+    Ott, Grebogi and Yorke (PRL 64, 1196, 1990) stabilise a UPO embedded in the chaotic attractor
+    by small parameter perturbations computed from the linearised map near the orbit; far from
+    it the control is off and the chaotic motion itself brings the state close (ergodicity).
+    Here the map is linearised per control interval of the env (the force is held over each,
+    as the env applies it): ``dz_{j+1} = A_j dz_j + B_j u_j`` along the orbit
+    (:func:`analysis.periodic_orbits.orbit_linearization`), and the gains ``K_j`` are the periodic
+    LQR's (:func:`analysis.periodic_orbits.periodic_lqr`, weights ``Q = I``, ``R``); large ``R``
+    gives the minimum-energy stabilising law. The control law at each env step is
+
+    * ``j``: the interval whose start phase is nearest the observed phase ``atan2(sin, cos)``,
+      and of the orbit's ``period`` branches at that phase the nearest one;
+    * ``dz = (x, v) - ref_j``; if ``|dz| < radius``: ``u = -K_j dz``, else ``u = 0``;
+    * ``saturate="off"`` (OGY's rule): ``u = 0`` when ``|u| > u_max`` (the linear law is not
+      trusted there); ``"clip"``: the env clips it.
+
+    On the orbit ``dz = 0`` and so ``u = 0``: the controller is non-invasive. The orbit and the
+    env must share the RK4 grid (``orbit.steps_per_period = control_steps_per_period*substeps``)
+    and the section phase is the env's phase at the control-step grid (``t0 = 0`` resets).
+    Stateless: it works on batches and in the closed-loop diagnostics.
+    """
+
+    tasks = ("suppress",)
+
+    def __init__(self, params: OscillatorParams, u_max: float, orbit, *, radius: float = 0.1,
+                 R: float = 100.0, control_steps_per_period: int = 20, saturate: str = "off"):
+        super().__init__(u_max)
+        from analysis.periodic_orbits import orbit_linearization, periodic_lqr
+
+        if orbit.params != params:
+            raise ValueError("orbit was found for other parameters than params")
+        if not (math.isfinite(radius) and radius > 0):
+            raise ValueError(f"radius={radius!r} is out of range: allowed radius > 0")
+        if saturate not in ("off", "clip"):
+            raise ValueError(f"saturate={saturate!r}: allowed 'off' or 'clip'")
+        self.params, self.orbit = params, orbit
+        self.radius, self.R, self.saturate = float(radius), float(R), saturate
+        self.m = int(control_steps_per_period)
+        self.ref, self.A, self.B = orbit_linearization(orbit, self.m)
+        self.K = periodic_lqr(self.A, self.B, 1.0, self.R)
+        # per-branch tables: (period, m, ...) so branch b at interval j0 is index b*m + j0
+        k = orbit.period
+        self._ref = self.ref.reshape(k, self.m, 2)
+        self._K = self.K.reshape(k, self.m, 2)
+
+    def closed_loop_multipliers(self) -> np.ndarray:
+        """Eigenvalues of the controlled map over the orbit's period, ``prod_j (A_j - B_j K_j)``."""
+        M = np.eye(2)
+        for a, b, kk in zip(self.A, self.B, self.K):
+            M = (a - np.outer(b, kk)) @ M
+        ev = np.linalg.eigvals(M)
+        return ev[np.argsort(-np.abs(ev))]
+
+    def _interval(self, obs):
+        theta = np.arctan2(obs[:, 3], obs[:, 2]) - self.orbit.phase
+        return np.rint(np.mod(theta, 2 * np.pi) * self.m / (2 * np.pi)).astype(np.int64) % self.m
+
+    def deviation(self, obs):
+        """``(dz, j, b)``: deviation from the nearest branch of the orbit at the observed phase."""
+        j = self._interval(obs)
+        z = obs[:, :2]
+        d = z[:, None, :] - self._ref[:, j, :].transpose(1, 0, 2)  # (n, period, 2)
+        b = np.argmin(np.einsum("nkd,nkd->nk", d, d), axis=1)
+        dz = d[np.arange(len(obs)), b]
+        return dz, j, b
+
+    def force(self, obs):
+        dz, j, b = self.deviation(obs)
+        u = -np.einsum("nd,nd->n", self._K[b, j], dz)
+        near = np.einsum("nd,nd->n", dz, dz) < self.radius ** 2
+        if self.saturate == "off":
+            near &= np.abs(u) <= self.u_max
+        return np.where(near, u, 0.0)
+
+    def near(self, obs) -> np.ndarray:
+        """Rows within the controller's neighbourhood of the orbit (where it acts)."""
+        dz, _, _ = self.deviation(np.asarray(obs, dtype=np.float64))
+        return np.einsum("nd,nd->n", dz, dz) < self.radius ** 2
+
+    def describe(self):
+        return {"u_max": self.u_max, "period": self.orbit.period, "x0": float(self.orbit.points[0, 0]),
+                "v0": float(self.orbit.points[0, 1]), "radius": self.radius, "R": self.R,
+                "saturate": self.saturate}
+
+    @classmethod
+    def tune(cls, params: OscillatorParams, u_max: float, *, env_kwargs: dict | None = None,
+             orbits=None, max_period: int = 2, radii=(0.05, 0.1, 0.2, 0.3), Rs=(1.0, 10.0, 100.0, 1000.0),
+             saturates=("off",), n: int = 32, periods: float = 500, seed: int = 0,
+             min_success: float = 0.95, progress: bool = True, return_rows: bool = False):
+        """The best-tuned OGY controller: orbit, neighbourhood and gains.
+
+        Every unstable orbit of period <= ``max_period`` (from
+        :func:`analysis.periodic_orbits.find_periodic_orbits` unless ``orbits`` is given) and every
+        ``(radius, R, saturate)`` in the grid is evaluated with :func:`agents.evaluate.evaluate`
+        on the same starts, horizon and diagnostics as the Pyragas tuning
+        (:func:`agents.tuning.tune_delayed_feedback`); the winner is the one with the smallest
+        median total effort among those that capture (period <= 6, force <= 1e-4 to the end) at
+        least ``min_success`` of the starts, else the most successful one.
+        """
+        from analysis.periodic_orbits import find_periodic_orbits
+
+        from .evaluate import evaluate
+
+        kw = {"mu": params.mu, **dict(env_kwargs or {}), "u_max": u_max}
+        cps = int(kw.get("control_steps_per_period", 20))
+        spp = cps * int(kw.get("substeps", 10))
+        if orbits is None:
+            orbits = [o for o in find_periodic_orbits(params, max_period, steps_per_period=spp)
+                      if not o.stable]
+        grid = [(o, r, R, sat) for o in orbits for r in radii for R in Rs for sat in saturates]
+        it = grid
+        if progress:
+            from tqdm.auto import tqdm
+
+            it = tqdm(grid, desc="OGY tuning")
+        rows = []
+        for o, r, R, sat in it:
+            ctrl = cls(params, u_max, o, radius=r, R=R, control_steps_per_period=cps, saturate=sat)
+            res = evaluate(ctrl, "suppress", env_kwargs=kw, name=repr(ctrl), n=n, periods=periods,
+                           seed=seed, lyapunov=False)
+            rows.append({**res.metrics, "controller": ctrl})
+        ok = [r for r in rows if r["captured"] >= min_success]
+        if ok:
+            best = min(ok, key=lambda r: (r["effort_median"], r["capture_time_median"]))
+        else:
+            best = max(rows, key=lambda r: (r["captured"], -r["effort_median"]))
+        return (best["controller"], rows) if return_rows else best["controller"]
+
+
+class OGYLock(Controller):
+    """A suppress policy combined with OGY locks: inside the neighbourhood of one of the locks'
+    orbits that lock's law acts (the first one in ``locks`` whose neighbourhood holds the state),
+    elsewhere ``policy``'s action (a learned approach that brings the state near a UPO, then the
+    linear lock whose force vanishes on the orbit). ``policy=None``: u = 0 away from the orbits
+    (OGY on several orbits at once)."""
+
+    tasks = ("suppress",)
+
+    def __init__(self, policy, locks):
+        locks = [locks] if isinstance(locks, OGY) else list(locks)
+        if not locks or not all(isinstance(o, OGY) for o in locks):
+            raise ValueError("locks must be an OGY controller or a non-empty list of them")
+        super().__init__(locks[0].u_max)
+        from analysis.policies import as_policy
+
+        self.policy = as_policy(policy)
+        self.locks = locks
+
+    def force(self, obs):
+        if self.policy is None:
+            u = np.zeros(len(obs))
+        else:
+            a = np.asarray(self.policy(obs.astype(np.float32)), dtype=np.float64).reshape(len(obs))
+            u = self.u_max * np.clip(a, -1.0, 1.0)
+        done = np.zeros(len(obs), bool)
+        for lock in self.locks:
+            near = lock.near(obs) & ~done
+            if near.any():
+                u = np.where(near, lock.force(obs), u)
+                done |= near
+        return u
+
+    def describe(self):
+        return {"u_max": self.u_max, "locks": [o.describe() for o in self.locks],
+                "policy": type(self.policy).__name__ if self.policy is not None else None}

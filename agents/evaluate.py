@@ -24,6 +24,13 @@ row of metrics with 95% confidence intervals:
   that find the state already in the commanded well are not counted);
   ``switch_time``: median time (forcing periods) to reach it, over the met commands;
   ``switch_effort``: median ``int u^2 dt`` from the command to the capture.
+* suppress, non-invasiveness (:func:`capture_times`): ``captured``: fraction of starts whose
+  stroboscopic state becomes periodic (period <= 6) with ``|u| <= 1e-4`` and stays so to the end
+  of the horizon; ``capture_time``: the period at which that begins (median over all starts, a
+  start never captured counting as infinitely late); ``effort``: total ``int u^2 dt`` over the
+  horizon (median); ``u_rms_steady``: RMS force over the last 100 periods (median). A
+  non-invasive controller (OGY, delayed feedback) ends with ``u_rms_steady`` ~ 0; one that holds
+  a persistent force does not, however small its RMS.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ from dwo_env.env import make_settings
 from .rollout import rollout
 
 __all__ = ["evaluate", "EvalResult", "format_table", "wilson_interval", "command_stats", "K_TOL",
-           "evaluation_kwargs"]
+           "evaluation_kwargs", "capture_times", "CAPTURE_TOL", "CAPTURE_U_TOL", "STEADY_PERIODS"]
 
 #: Relative spread below which a stroboscopic series is constant for the 0-1 test.
 K_TOL = 1e-6
@@ -121,6 +128,45 @@ def command_stats(x, energy, target, steps_per_period: int, command_steps: int,
                     efforts.append(float(np.sum(u[start:start + first[i] + 1, i] ** 2) * dt))
     return {"commands": total, "met": met, "reached": reached, "n_trivial": trivial,
             "switch_times": np.array(times), "switch_efforts": np.array(efforts)}
+
+
+#: Stroboscopic return distance below which a state repeats (capture_times).
+CAPTURE_TOL = 1e-4
+#: Largest |u| of a captured period.
+CAPTURE_U_TOL = 1e-4
+#: Periods at the end of the horizon over which the steady-state RMS force is taken.
+STEADY_PERIODS = 100
+
+
+def capture_times(x, v, u, steps_per_period: int, *, max_period: int = 6, tol: float = CAPTURE_TOL,
+                  u_tol: float = CAPTURE_U_TOL, min_tail: int = 10) -> np.ndarray:
+    """Time to capture (forcing periods) per trajectory, ``inf`` where never captured.
+
+    ``x, v`` have shape (steps + 1, n) (one row per control step, the initial state first),
+    ``u`` shape (steps, n) (the force of each step). With ``z_p`` the state at the end of period
+    p, a period p is *captured with period k* when ``|z_p - z_{p-k}| < tol`` and
+    ``max |u| <= u_tol`` during period p. The capture time is the smallest ``p0 - k`` over
+    ``k = 1..max_period`` such that every period from ``p0`` to the end of the horizon is captured
+    with period k, and at least ``min_tail`` periods remain (so a chaotic trajectory that repeats
+    by chance in its last periods does not count).
+    """
+    m = int(steps_per_period)
+    n_per = (x.shape[0] - 1) // m
+    z = np.stack([x[::m][:n_per + 1], v[::m][:n_per + 1]], axis=-1)  # (n_per + 1, n, 2)
+    umax = np.abs(u[:n_per * m]).reshape(n_per, m, -1).max(axis=1)  # (n_per, n): period p = row p-1
+    small = umax <= u_tol
+    best = np.full(x.shape[1], np.inf)
+    for k in range(1, max_period + 1):
+        if n_per <= k:
+            break
+        rep = np.linalg.norm(z[k:] - z[:-k], axis=-1) < tol  # period p = k..n_per (row p - k)
+        good = rep & small[k - 1:]
+        stays = np.flip(np.logical_and.accumulate(np.flip(good, 0), 0), 0)
+        has = stays.any(0)
+        p0 = stays.argmax(0) + k  # the first period of the captured tail
+        t = np.where(has & (n_per - p0 + 1 >= min_tail), p0 - k, np.inf).astype(float)
+        best = np.minimum(best, t)
+    return best
 
 
 #: Training-only env kwargs: the reward shaping and the parameter randomization.
@@ -219,7 +265,9 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
     u, x, E = rec["u"][1:], rec["x"], rec["energy"]
     cps = st.control_steps_per_period
     per = {"return": rec["reward"][1:].sum(0), "u_rms": np.sqrt((u ** 2).mean(0)),
-           "u_peak": np.abs(u).max(0), "saturation": rec["saturated"][1:].mean(0)}
+           "u_peak": np.abs(u).max(0), "saturation": rec["saturated"][1:].mean(0),
+           "effort": (u ** 2).sum(0) * st.dt,
+           "u_rms_steady": np.sqrt((u[-min(STEADY_PERIODS * cps, len(u)):] ** 2).mean(0))}
     if task == "jump":
         per["in_target"] = ((np.sign(x[1:]) == rec["target"][1:]) & (E[1:] < 0)).mean(0)
     else:
@@ -243,7 +291,16 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
     for key in ("return", "u_rms", "u_peak", "saturation", "in_target", "K", "lambda1"):
         m[key], m[key + "_lo"], m[key + "_hi"] = _mean_ci(per[key])
     m["u_rms_median"] = float(np.median(per["u_rms"]))
+    m["effort_median"] = float(np.median(per["effort"]))
+    m["u_rms_steady_median"] = float(np.median(per["u_rms_steady"]))
+    for key in ("effort", "u_rms_steady"):
+        m[key], m[key + "_lo"], m[key + "_hi"] = _mean_ci(per[key])
     if task == "suppress":
+        per["capture_time"] = capture_times(x, rec["v"], u, cps)
+        cap = np.isfinite(per["capture_time"])
+        m["captured"] = float(cap.mean())
+        m["captured_lo"], m["captured_hi"] = wilson_interval(int(cap.sum()), n)
+        m["capture_time_median"] = float(np.median(per["capture_time"]))
         ok = (per["lambda1"] < 0) & (per["K"] < 0.1)
         m["regular"] = float(ok.mean())
         m["regular_lo"], m["regular_hi"] = wilson_interval(int(ok.sum()), n)
@@ -265,7 +322,8 @@ def format_table(results: list[EvalResult]) -> str:
         return ""
     task = results[0].task
     cols = ["return", "u_rms", "u_rms_median", "u_peak", "saturation", "K", "in_target"]
-    cols += ["lambda1", "regular"] if task == "suppress" else ["met", "switch_time", "switch_effort"]
+    cols += (["lambda1", "regular", "captured", "capture_time_median", "effort_median",
+              "u_rms_steady_median"] if task == "suppress" else ["met", "switch_time", "switch_effort"])
     head = ["policy"] + cols
     rows = []
     for r in results:

@@ -1,0 +1,556 @@
+"""Periodic orbits of the stroboscopic map (unstable periodic orbits, UPOs, included).
+
+    orbits = find_periodic_orbits(P, max_period=6)
+    orbits[0].period, orbits[0].points, orbits[0].multipliers, orbits[0].stable
+
+The forced oscillator is T-periodic in time (T = 2*pi/omega), so its natural discrete dynamics is
+the stroboscopic map ``S: z(t0) -> z(t0 + T)`` at the section ``t0 = phase/omega`` (z = (x, v)).
+A period-k orbit is a fixed point of ``S^k`` that is not a fixed point of ``S^j`` for j < k; its
+k points are stored in orbit order ``points[i+1] = S(points[i])``. The chaotic attractor of the
+paper's case (mu = 0.24) has infinitely many unstable ones embedded in it: these are what
+non-invasive controllers (OGY, delayed feedback) stabilise.
+
+Method
+------
+* The map is the kit's own fixed-step RK4 (``steps_per_period`` steps per period, the same
+  arithmetic as the env and the Lyapunov diagnostics), so an orbit found here is an orbit of the
+  discretized system the env integrates, to rounding.
+* Damped Newton on ``F(z) = S^k(z) - z``: ``dz = -(J - I)^{-1} F`` with step halving until
+  ``|F|`` decreases (at most 12 halvings), converged when ``|F| < tol``.
+* Seeds: near-returns of the uncontrolled attractor (``|z_{n+k} - z_n| < seed_radius`` along a
+  long stroboscopic series from several starts) and a grid over ``box``; up to ``max_seeds``
+  per period.
+* The Jacobian ``J = dS^k/dz``: for ``p >= 1`` (a C^1 field) by the variational equations,
+  integrated by the same RK4 step as the state (so J is the exact derivative of the discrete
+  map); for ``0 <= p < 1`` the damping ``|v|^p`` has an infinite slope at v = 0 and the map is only
+  piecewise smooth, so J is a central finite difference with step ``fd_step`` (1e-6, relative
+  to ``max(1, |z|)``), whose error is O(fd_step^2) away from the orbits that graze v = 0 at a
+  step point.
+* One entry per orbit: cyclic shifts of one orbit are merged; points of different orbits are
+  compared with ``merge_tol``.
+* Symmetry: the field is odd under ``(x, v, t) -> (-x, -v, t + T/2)``, so with the half-period
+  map ``H(z) = -z(t0 + T/2)`` one has ``S = H o H`` and ``H`` maps orbits to orbits.
+  ``partner`` is the index of an orbit's image under ``H`` in the returned list (its own index
+  for a symmetric orbit; -1 when the partner was not found).
+
+References: ChaosTools.jl ``periodicorbits`` (Schmelcher-Diakonos); P. Cvitanovic et al.,
+*Chaos: Classical and Quantum*, ch. "Fixed points, and how to get them".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numba import njit
+
+from dwo_env import dynamics
+from dwo_env.params import OscillatorParams
+
+__all__ = ["PeriodicOrbit", "find_periodic_orbits", "period_map", "period_map_jacobian",
+           "orbit_linearization", "periodic_lqr"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PeriodicOrbit:
+    """A periodic orbit of the stroboscopic map at ``phase``.
+
+    Attributes
+    ----------
+    period : int
+        Minimal period k (in forcing periods).
+    points : ndarray (k, 2)
+        The orbit's section points (x, v), in orbit order: ``S(points[i]) = points[i+1]``.
+    multipliers : ndarray (2,) complex
+        Eigenvalues of the Jacobian of ``S^k`` at ``points[0]`` (the Floquet multipliers),
+        sorted by decreasing modulus.
+    stable : bool
+        Both multipliers inside the unit circle.
+    jacobian : ndarray (2, 2)
+        ``dS^k/dz`` at ``points[0]``.
+    residual : float
+        ``|S^k(points[0]) - points[0]|`` at convergence.
+    phase, steps_per_period : float, int
+        The section and the RK4 grid the orbit belongs to.
+    partner : int
+        Index (in the list returned with it) of the symmetric image ``H(orbit)``; its own index
+        when the orbit is symmetric, -1 when not found.
+    params : OscillatorParams
+    """
+
+    period: int
+    points: np.ndarray
+    multipliers: np.ndarray
+    stable: bool
+    jacobian: np.ndarray
+    residual: float
+    phase: float
+    steps_per_period: int
+    params: OscillatorParams
+    partner: int = -1
+
+    @property
+    def kind(self) -> str:
+        """``"stable"``, ``"flip saddle"`` (one multiplier < -1), ``"saddle"`` (> 1) or
+        ``"repeller"`` / ``"complex unstable"``."""
+        m = self.multipliers
+        if self.stable:
+            return "stable"
+        big = np.abs(m) > 1
+        if big.all():
+            return "repeller" if np.all(np.isreal(m)) else "complex unstable"
+        lead = m[np.argmax(np.abs(m))].real
+        return "flip saddle" if lead < 0 else "saddle"
+
+    @property
+    def wells(self) -> str:
+        """``"right"``, ``"left"`` or ``"cross"``: the sign of x on the continuous orbit."""
+        _, x, _ = self.trajectory()
+        if np.all(x > 0):
+            return "right"
+        if np.all(x < 0):
+            return "left"
+        return "cross"
+
+    def trajectory(self, samples_per_period: int | None = None):
+        """The continuous orbit over ``period`` forcing periods from ``points[0]``.
+
+        Returns ``t, x, v`` on the RK4 grid (every ``steps_per_period // samples_per_period``
+        steps; all steps by default), ``t`` starting at ``phase/omega``.
+        """
+        P = self.params
+        n = self.period * self.steps_per_period
+        h = P.period / self.steps_per_period
+        t0 = self.phase / P.omega
+        t, x, v = dynamics.simulate(P, float(self.points[0, 0]), float(self.points[0, 1]),
+                                    t_end=t0 + n * h, dt=h, t0=t0)
+        if samples_per_period:
+            every = max(1, self.steps_per_period // samples_per_period)
+            t, x, v = t[::every], x[::every], v[::every]
+        return t, x, v
+
+    def __repr__(self):
+        m = ", ".join(f"{z.real:.4g}{z.imag:+.3g}j" if abs(z.imag) > 1e-12 else f"{z.real:.4g}"
+                      for z in self.multipliers)
+        return (f"PeriodicOrbit(period={self.period}, {self.kind}, x0={self.points[0, 0]:.6f}, "
+                f"v0={self.points[0, 1]:.6f}, multipliers=({m}))")
+
+
+# --- the map ---------------------------------------------------------------------------------
+
+
+def _section_phase(phase: float, n: int):
+    c = np.full(n, math.cos(phase))
+    s = np.full(n, math.sin(phase))
+    return c, s
+
+
+def period_map(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
+               steps_per_period: int = 200) -> np.ndarray:
+    """``S^k(z)`` for a batch ``z`` (..., 2) of section points (u = 0)."""
+    z = np.asarray(z, dtype=np.float64)
+    flat = z.reshape(-1, 2)
+    x, v = flat[:, 0].copy(), flat[:, 1].copy()
+    c, s = _section_phase(phase, len(x))
+    P = params.as_array()
+    pm, qm = dynamics.modes(P)
+    dynamics.rk4_batch(x, v, c, s, np.zeros(len(x)), params.period / steps_per_period,
+                       int(k) * int(steps_per_period), P, pm, qm)
+    return np.stack([x, v], axis=-1).reshape(z.shape)
+
+
+@njit(cache=True)
+def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
+    """RK4 of the state and its variational equations (p >= 1): fills J[i] = dS/dz (2x2)."""
+    alpha, p, qe, delta, gamma, mu, w = P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], P[6]
+    ch = math.cos(0.5 * w * h)
+    sh = math.sin(0.5 * w * h)
+    hh = 0.5 * h
+    for i in range(x.shape[0]):
+        xi, vi, ci, si = x[i], v[i], c[i], s[i]
+        a11, a12, a21, a22 = 1.0, 0.0, 0.0, 1.0  # columns (a11, a21), (a12, a22)
+        for _ in range(n):
+            cm = ci * ch - si * sh
+            sm = si * ch + ci * sh
+            ce = cm * ch - sm * sh
+            se = sm * ch + cm * sh
+            # stage states
+            k1x = vi
+            k1v = -alpha * dynamics.sgnpow(vi, p, pm) - delta * xi - gamma * dynamics.sgnpow(xi, qe, qm) + mu * ci
+            x2 = xi + hh * k1x
+            v2 = vi + hh * k1v
+            k2x = v2
+            k2v = -alpha * dynamics.sgnpow(v2, p, pm) - delta * x2 - gamma * dynamics.sgnpow(x2, qe, qm) + mu * cm
+            x3 = xi + hh * k2x
+            v3 = vi + hh * k2v
+            k3x = v3
+            k3v = -alpha * dynamics.sgnpow(v3, p, pm) - delta * x3 - gamma * dynamics.sgnpow(x3, qe, qm) + mu * cm
+            x4 = xi + h * k3x
+            v4 = vi + h * k3v
+            k4x = v4
+            k4v = -alpha * dynamics.sgnpow(v4, p, pm) - delta * x4 - gamma * dynamics.sgnpow(x4, qe, qm) + mu * ce
+            # field derivatives at the stage states: dv'/dx, dv'/dv
+            g1 = -delta - gamma * qe * abs(xi) ** (qe - 1.0)
+            g2 = -delta - gamma * qe * abs(x2) ** (qe - 1.0)
+            g3 = -delta - gamma * qe * abs(x3) ** (qe - 1.0)
+            g4 = -delta - gamma * qe * abs(x4) ** (qe - 1.0)
+            d1 = -alpha * p * abs(vi) ** (p - 1.0) if p != 1.0 else -alpha
+            d2 = -alpha * p * abs(v2) ** (p - 1.0) if p != 1.0 else -alpha
+            d3 = -alpha * p * abs(v3) ** (p - 1.0) if p != 1.0 else -alpha
+            d4 = -alpha * p * abs(v4) ** (p - 1.0) if p != 1.0 else -alpha
+            # tangent stages, for each of the two columns (dx, dv)
+            for col in range(2):
+                if col == 0:
+                    ex, ev = a11, a21
+                else:
+                    ex, ev = a12, a22
+                l1x = ev
+                l1v = g1 * ex + d1 * ev
+                l2x = ev + hh * l1v
+                l2v = g2 * (ex + hh * l1x) + d2 * l2x
+                l3x = ev + hh * l2v
+                l3v = g3 * (ex + hh * l2x) + d3 * l3x
+                l4x = ev + h * l3v
+                l4v = g4 * (ex + h * l3x) + d4 * l4x
+                nx = ex + h / 6.0 * (l1x + 2.0 * (l2x + l3x) + l4x)
+                nv = ev + h / 6.0 * (l1v + 2.0 * (l2v + l3v) + l4v)
+                if col == 0:
+                    a11, a21 = nx, nv
+                else:
+                    a12, a22 = nx, nv
+            xi = xi + h / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
+            vi = vi + h / 6.0 * (k1v + 2.0 * (k2v + k3v) + k4v)
+            ci, si = ce, se
+        x[i] = xi
+        v[i] = vi
+        J[i, 0, 0] = a11
+        J[i, 0, 1] = a12
+        J[i, 1, 0] = a21
+        J[i, 1, 1] = a22
+
+
+def period_map_jacobian(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
+                        steps_per_period: int = 200, method: str = "auto", fd_step: float = 1e-6):
+    """``(S^k(z), dS^k/dz)`` for a batch ``z`` (n, 2): images (n, 2) and Jacobians (n, 2, 2).
+
+    ``method="variational"`` (the default for p >= 1) integrates the variational equations with
+    the state; ``"fd"`` (the default for p < 1, where the damping is not differentiable at v = 0)
+    uses central differences with step ``fd_step*max(1, |z_j|)`` per coordinate.
+    """
+    z = np.atleast_2d(np.asarray(z, dtype=np.float64))
+    n = len(z)
+    if method == "auto":
+        method = "variational" if params.p >= 1.0 else "fd"
+    if method not in ("variational", "fd"):
+        raise ValueError(f"method={method!r}: allowed 'auto', 'variational' or 'fd'")
+    if method == "variational":
+        if params.p < 1.0:
+            raise ValueError(f"method='variational' needs p >= 1 (a C^1 damping); p={params.p}")
+        x, v = z[:, 0].copy(), z[:, 1].copy()
+        c, s = _section_phase(phase, n)
+        P = params.as_array()
+        pm, qm = dynamics.modes(P)
+        J = np.empty((n, 2, 2))
+        _tangent_map(x, v, c, s, params.period / steps_per_period, int(k) * int(steps_per_period),
+                     P, pm, qm, J)
+        return np.stack([x, v], axis=-1), J
+    scale = fd_step * np.maximum(1.0, np.abs(z))  # (n, 2)
+    pts = np.repeat(z[:, None, :], 5, axis=1)  # center, +x, -x, +v, -v
+    pts[:, 1, 0] += scale[:, 0]
+    pts[:, 2, 0] -= scale[:, 0]
+    pts[:, 3, 1] += scale[:, 1]
+    pts[:, 4, 1] -= scale[:, 1]
+    img = period_map(params, pts, k, phase=phase, steps_per_period=steps_per_period)
+    J = np.empty((n, 2, 2))
+    J[:, :, 0] = (img[:, 1] - img[:, 2]) / (2 * scale[:, 0:1])
+    J[:, :, 1] = (img[:, 3] - img[:, 4]) / (2 * scale[:, 1:2])
+    return img[:, 0], J
+
+
+# --- the search ------------------------------------------------------------------------------
+
+
+def _attractor_seeds(params, k, phase, spp, rng, n_starts, periods, transient, seed_radius, box):
+    x0 = rng.uniform(-box[0], box[0], n_starts)
+    v0 = rng.uniform(-box[1], box[1], n_starts)
+    z = np.stack([x0, v0], axis=1)
+    z = period_map(params, z, transient, phase=phase, steps_per_period=spp)
+    series = np.empty((periods + 1, n_starts, 2))
+    series[0] = z
+    for j in range(periods):
+        series[j + 1] = period_map(params, series[j], 1, phase=phase, steps_per_period=spp)
+    d = np.linalg.norm(series[k:] - series[:-k], axis=-1)  # (periods + 1 - k, n_starts)
+    ok = np.isfinite(d) & (d < seed_radius)
+    return series[:-k][ok], series
+
+
+def _newton(params, z, k, phase, spp, method, fd_step, tol, max_iter, box):
+    """Batched damped Newton on S^k(z) - z; returns (z, |F|, J) per seed."""
+    z = z.copy()
+    eye = np.eye(2)
+    Fz, J = None, None
+    for _ in range(max_iter):
+        img, J = period_map_jacobian(params, z, k, phase=phase, steps_per_period=spp, method=method,
+                                     fd_step=fd_step)
+        F = img - z
+        nF = np.linalg.norm(F, axis=1)
+        active = np.isfinite(nF) & (nF > tol) & (np.abs(z) < box).all(axis=1)
+        Fz = nF
+        if not active.any():
+            break
+        A = J[active] - eye
+        det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+        good = np.abs(det) > 1e-14
+        step = np.zeros((active.sum(), 2))
+        Fa = F[active]
+        step[good] = -np.linalg.solve(A[good], Fa[good][..., None])[..., 0]
+        za = z[active]
+        best_z = za.copy()
+        best_F = nF[active].copy()
+        lam = 1.0
+        pending = good.copy()
+        for _h in range(12):
+            trial = za + lam * step
+            tF = np.linalg.norm(period_map(params, trial, k, phase=phase, steps_per_period=spp)
+                                - trial, axis=1)
+            better = pending & np.isfinite(tF) & (tF < best_F)
+            best_z[better] = trial[better]
+            best_F[better] = tF[better]
+            pending &= ~better
+            if not pending.any():
+                break
+            lam *= 0.5
+        stuck = pending  # no decrease at any step length: drop this seed
+        best_F[stuck] = np.inf
+        z[active] = best_z
+        nF_new = nF.copy()
+        nF_new[active] = best_F
+        z[np.where(active)[0][stuck]] = np.nan
+    img, J = period_map_jacobian(params, z, k, phase=phase, steps_per_period=spp, method=method,
+                                 fd_step=fd_step)
+    return z, np.linalg.norm(img - z, axis=1), J
+
+
+def _orbit_points(params, z0, k, phase, spp):
+    pts = np.empty((k + 1, 2))
+    pts[0] = z0
+    for i in range(k):
+        pts[i + 1] = period_map(params, pts[i], 1, phase=phase, steps_per_period=spp)
+    return pts
+
+
+def find_periodic_orbits(params: OscillatorParams, max_period: int, *, phase: float = 0.0,
+                         steps_per_period: int = 200, periods: tuple[int, ...] | None = None,
+                         n_starts: int = 8, seed_periods: int = 400, transient_periods: int = 100,
+                         seed_radius: float = 0.3, grid: int = 12, box=(2.5, 2.5),
+                         max_seeds: int = 400, tol: float = 1e-10, max_iter: int = 40,
+                         merge_tol: float = 1e-6, method: str = "auto", fd_step: float = 1e-6,
+                         seed: int = 0) -> list[PeriodicOrbit]:
+    """The periodic orbits of the stroboscopic map at ``phase``, periods 1 to ``max_period``.
+
+    Parameters
+    ----------
+    params : OscillatorParams
+        Physical constants (u = 0).
+    max_period : int
+        Largest period searched (1 <= max_period <= 12).
+    phase : float
+        Section ``t = phase/omega (mod T)``, radians.
+    steps_per_period : int
+        RK4 steps per forcing period (the env's ``control_steps_per_period*substeps``, 200).
+    periods : tuple of int, optional
+        Search only these periods (default ``1..max_period``).
+    n_starts, seed_periods, transient_periods, seed_radius : int, int, int, float
+        Attractor seeds: ``n_starts`` random starts in ``box``, ``transient_periods`` discarded,
+        then near-returns ``|z_{n+k} - z_n| < seed_radius`` along ``seed_periods`` periods.
+    grid : int
+        Also seed from a ``grid x grid`` lattice over ``box`` (0: none).
+    box : (float, float)
+        ``|x| < box[0]``, ``|v| < box[1]``: the search region (Newton iterates leaving it are dropped).
+    max_seeds : int
+        Seeds per period (a random subset of the attractor seeds, then the grid).
+    tol : float
+        Newton convergence ``|S^k(z) - z| < tol``.
+    merge_tol : float
+        Two points closer than this are the same point (orbit merging, minimal period).
+    method : {"auto", "variational", "fd"}
+        The Jacobian (see :func:`period_map_jacobian`).
+    seed : int
+        Seeds the random starts.
+
+    Returns
+    -------
+    list of PeriodicOrbit
+        Sorted by period, then by the leading multiplier's modulus; one entry per orbit.
+    """
+    if not isinstance(params, OscillatorParams):
+        raise TypeError(f"params must be an OscillatorParams, got {type(params).__name__}")
+    if not (isinstance(max_period, (int, np.integer)) and 1 <= max_period <= 12):
+        raise ValueError(f"max_period={max_period!r} is out of range: allowed an integer 1..12")
+    if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 4):
+        raise ValueError(f"steps_per_period={steps_per_period!r}: allowed an integer >= 4")
+    if not math.isfinite(phase):
+        raise ValueError(f"phase={phase!r} must be finite")
+    ks = tuple(range(1, max_period + 1)) if periods is None else tuple(int(k) for k in periods)
+    if any(not 1 <= k <= max_period for k in ks):
+        raise ValueError(f"periods={periods!r}: allowed integers in 1..max_period={max_period}")
+    phase = float(phase) % (2 * math.pi)
+    box = np.asarray(box, dtype=float)
+    rng = np.random.default_rng(seed)
+    spp = int(steps_per_period)
+    found: list[tuple[int, np.ndarray, np.ndarray, float]] = []
+    gx, gv = np.meshgrid(np.linspace(-box[0], box[0], grid + 2)[1:-1],
+                         np.linspace(-box[1], box[1], grid + 2)[1:-1]) if grid else (np.empty(0),) * 2
+    grid_seeds = np.stack([gx.ravel(), gv.ravel()], axis=1)
+    for k in ks:
+        att, _ = _attractor_seeds(params, k, phase, spp, rng, n_starts, seed_periods,
+                                  transient_periods, seed_radius, box)
+        if len(att) > max_seeds:
+            att = att[rng.choice(len(att), max_seeds, replace=False)]
+        seeds = np.concatenate([att, grid_seeds])
+        if not len(seeds):
+            continue
+        z, res, J = _newton(params, seeds, k, phase, spp, method, fd_step, tol, max_iter, box)
+        ok = np.isfinite(res) & (res < tol) & (np.abs(z) < box).all(axis=1)
+        for zi, ri, Ji in zip(z[ok], res[ok], J[ok]):
+            pts = _orbit_points(params, zi, k, phase, spp)
+            # minimal period: the first return within merge_tol
+            if any(np.linalg.norm(pts[j] - pts[0]) < merge_tol for j in range(1, k)):
+                continue
+            if any(kk == k and np.min(np.linalg.norm(pp - zi, axis=1)) < merge_tol
+                   for kk, pp, _, _ in found):
+                continue
+            found.append((k, pts[:k], Ji, float(ri)))
+    orbits = []
+    for k, pts, J0, res in found:
+        mult = np.linalg.eigvals(J0).astype(complex)
+        mult = mult[np.argsort(-np.abs(mult))]
+        orbits.append(dict(period=k, points=pts, multipliers=mult, stable=bool(np.all(np.abs(mult) < 1)),
+                           jacobian=J0, residual=res))
+    orbits.sort(key=lambda o: (o["period"], float(np.abs(o["multipliers"][0])), o["points"][0, 0]))
+    partners = _partners(params, orbits, phase, spp, merge_tol)
+    return [PeriodicOrbit(phase=phase, steps_per_period=spp, params=params, partner=int(pi), **o)
+            for o, pi in zip(orbits, partners)]
+
+
+def _half_map(params, z, phase, spp):
+    """``H(z) = -z(t0 + T/2)`` (the symmetry; needs an even ``spp``)."""
+    z = np.atleast_2d(np.asarray(z, dtype=np.float64))
+    x, v = z[:, 0].copy(), z[:, 1].copy()
+    c, s = _section_phase(phase, len(x))
+    P = params.as_array()
+    pm, qm = dynamics.modes(P)
+    dynamics.rk4_batch(x, v, c, s, np.zeros(len(x)), params.period / spp, spp // 2, P, pm, qm)
+    return -np.stack([x, v], axis=1)
+
+
+def _partners(params, orbits, phase, spp, merge_tol):
+    out = [-1] * len(orbits)
+    if spp % 2:
+        return out
+    for i, o in enumerate(orbits):
+        img = _half_map(params, o["points"], phase, spp)
+        for j, q in enumerate(orbits):
+            if q["period"] != o["period"]:
+                continue
+            d = np.min(np.linalg.norm(q["points"] - img[0], axis=1))
+            if d < max(merge_tol, 1e3 * o["residual"] + 1e-8):
+                out[i] = j
+                break
+    return out
+
+
+def orbit_linearization(orbit: PeriodicOrbit, control_steps_per_period: int, *,
+                        fd_step: float = 1e-6):
+    """The orbit sampled at the starts of the env's control intervals, with the interval maps'
+    linearisation: the data of a per-interval (periodic) controller.
+
+    Interval ``j`` (``j = 0 .. period*m - 1``, ``m = control_steps_per_period``) starts at phase
+    ``orbit.phase + 2*pi*j/m`` and lasts ``steps_per_period/m`` RK4 steps with the control ``u``
+    held (zero-order hold, as in the env). Its map ``z_{j+1} = Phi_j(z_j, u_j)`` is linearised at
+    the orbit (u = 0) by central differences (``fd_step``, relative to ``max(1, |z|)``; valid for
+    every p, the damping's kink at v = 0 included, away from grazing).
+
+    Returns
+    -------
+    ref : ndarray (period*m, 2)
+        The orbit's state at the start of each interval (``ref[0] = orbit.points[0]``).
+    A : ndarray (period*m, 2, 2)
+        ``dPhi_j/dz``.
+    B : ndarray (period*m, 2)
+        ``dPhi_j/du``.
+    """
+    m = int(control_steps_per_period)
+    spp = orbit.steps_per_period
+    if m < 1 or spp % m:
+        raise ValueError(f"control_steps_per_period={control_steps_per_period!r} must divide the "
+                         f"orbit's steps_per_period={spp}")
+    sub = spp // m
+    P = orbit.params
+    Pa = P.as_array()
+    pm, qm = dynamics.modes(Pa)
+    h = P.period / spp
+    n = orbit.period * m
+    # the orbit at the interval starts
+    ref = np.empty((n + 1, 2))
+    x, v = np.array([orbit.points[0, 0]]), np.array([orbit.points[0, 1]])
+    c, s = _section_phase(orbit.phase, 1)
+    ref[0] = x[0], v[0]
+    phases = np.empty((n, 2))
+    for j in range(n):
+        phases[j] = c[0], s[0]
+        dynamics.rk4_batch(x, v, c, s, np.zeros(1), h, sub, Pa, pm, qm)
+        ref[j + 1] = x[0], v[0]
+    # central differences in x, v and u: 6 lanes per interval
+    eps = fd_step * np.maximum(1.0, np.abs(ref[:n]))
+    eu = fd_step
+    lx = np.repeat(ref[:n, 0], 6)
+    lv = np.repeat(ref[:n, 1], 6)
+    lu = np.zeros(6 * n)
+    lx[0::6] += eps[:, 0]
+    lx[1::6] -= eps[:, 0]
+    lv[2::6] += eps[:, 1]
+    lv[3::6] -= eps[:, 1]
+    lu[4::6] += eu
+    lu[5::6] -= eu
+    lc = np.repeat(phases[:, 0], 6)
+    ls = np.repeat(phases[:, 1], 6)
+    dynamics.rk4_batch(lx, lv, lc, ls, lu, h, sub, Pa, pm, qm)
+    img = np.stack([lx, lv], axis=1).reshape(n, 6, 2)
+    A = np.empty((n, 2, 2))
+    A[:, :, 0] = (img[:, 0] - img[:, 1]) / (2 * eps[:, 0:1])
+    A[:, :, 1] = (img[:, 2] - img[:, 3]) / (2 * eps[:, 1:2])
+    B = (img[:, 4] - img[:, 5]) / (2 * eu)
+    return ref[:n], A, B
+
+
+def periodic_lqr(A: np.ndarray, B: np.ndarray, Q, R: float, *, tol: float = 1e-12,
+                 max_sweeps: int = 500) -> np.ndarray:
+    """Gains ``K_j`` (n, 2) of the periodic discrete LQR ``u_j = -K_j dz_j`` along an orbit.
+
+    Minimises ``sum dz' Q dz + R u^2`` for ``dz_{j+1} = A_j dz_j + B_j u_j`` (j periodic mod n)
+    by sweeping the periodic Riccati recursion backward until the gains converge (relative
+    change below ``tol``). Large ``R`` approaches the minimum-energy stabilising control (the
+    unstable multiplier mirrored into the unit circle).
+    """
+    n = len(A)
+    Q = float(Q) * np.eye(2) if np.ndim(Q) == 0 else np.asarray(Q, dtype=float)
+    if Q.shape != (2, 2):
+        raise ValueError(f"Q must be a scalar (times I) or a 2x2 matrix, got shape {Q.shape}")
+    if not (math.isfinite(R) and R > 0):
+        raise ValueError(f"R={R!r} is out of range: allowed R > 0")
+    Pm = Q.copy()
+    K = np.zeros((n, 2))
+    for _ in range(max_sweeps):
+        K_old = K.copy()
+        for j in range(n - 1, -1, -1):
+            a, b = A[j], B[j]
+            Pb = Pm @ b
+            den = R + b @ Pb
+            K[j] = (Pb @ a) / den
+            Pm = Q + a.T @ Pm @ a - np.outer(a.T @ Pb, Pb @ a) / den
+            Pm = 0.5 * (Pm + Pm.T)
+        if np.max(np.abs(K - K_old)) <= tol * max(1.0, np.max(np.abs(K))):
+            break
+    return K
