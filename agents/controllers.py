@@ -428,18 +428,21 @@ class OGY(Controller):
 
     @classmethod
     def tune(cls, params: OscillatorParams, u_max: float, *, env_kwargs: dict | None = None,
-             orbits=None, max_period: int = 2, radii=(0.05, 0.1, 0.2, 0.3), Rs=(1.0, 10.0, 100.0, 1000.0),
-             saturates=("off",), n: int = 32, periods: float = 500, seed: int = 0,
+             orbits=None, max_period: int = 2, radii=(0.02, 0.03, 0.05, 0.1, 0.2), Rs=(10.0, 1000.0),
+             screen=(0.1, 1000.0), keep: int = 3, n: int = 32, periods: float = 500, seed: int = 0,
              min_success: float = 0.95, progress: bool = True, return_rows: bool = False):
         """The best-tuned OGY controller: orbit, neighbourhood and gains.
 
-        Every unstable orbit of period <= ``max_period`` (from
-        :func:`analysis.periodic_orbits.find_periodic_orbits` unless ``orbits`` is given) and every
-        ``(radius, R, saturate)`` in the grid is evaluated with :func:`agents.evaluate.evaluate`
-        on the same starts, horizon and diagnostics as the Pyragas tuning
-        (:func:`agents.tuning.tune_delayed_feedback`); the winner is the one with the smallest
-        median total effort among those that capture (period <= 6, force <= 1e-4 to the end) at
-        least ``min_success`` of the starts, else the most successful one.
+        The unstable orbits of period <= ``max_period`` (from
+        :func:`analysis.periodic_orbits.find_periodic_orbits` unless ``orbits`` is given) are
+        screened at ``(radius, R) = screen``; the ``keep`` best of them then get the full grid
+        ``radii x Rs``. Every candidate is scored by :func:`agents.evaluate.evaluate` on the same
+        starts, horizon and closed loop as the Pyragas tuning
+        (:func:`agents.tuning.tune_delayed_feedback`; the Lyapunov diagnostic is skipped: the
+        criterion is capture). The winner has the smallest median total effort among those that
+        capture (period <= 6, ``|u| <= 1e-4`` to the end) at least ``min_success`` of the starts
+        (ties: the shorter median capture time), else the highest capture fraction. ``rows``
+        (with ``return_rows``) holds every candidate's metrics.
         """
         from analysis.periodic_orbits import find_periodic_orbits
 
@@ -451,23 +454,37 @@ class OGY(Controller):
         if orbits is None:
             orbits = [o for o in find_periodic_orbits(params, max_period, steps_per_period=spp)
                       if not o.stable]
-        grid = [(o, r, R, sat) for o in orbits for r in radii for R in Rs for sat in saturates]
-        it = grid
+        rows = []
+
+        def score(o, r, R):
+            ctrl = cls(params, u_max, o, radius=r, R=R, control_steps_per_period=cps)
+            res = evaluate(ctrl, "suppress", env_kwargs=kw, name=repr(ctrl), n=n, periods=periods,
+                           seed=seed, lyapunov=False)
+            rows.append({**res.metrics, "controller": ctrl, "orbit": o, "radius": r, "R": R})
+            return rows[-1]
+
+        def rank(r):
+            ok = r["captured"] >= min_success
+            return (not ok, r["effort_median"] if ok else -r["captured"], r["capture_time_median"])
+
+        bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            it = tqdm(grid, desc="OGY tuning")
-        rows = []
-        for o, r, R, sat in it:
-            ctrl = cls(params, u_max, o, radius=r, R=R, control_steps_per_period=cps, saturate=sat)
-            res = evaluate(ctrl, "suppress", env_kwargs=kw, name=repr(ctrl), n=n, periods=periods,
-                           seed=seed, lyapunov=False)
-            rows.append({**res.metrics, "controller": ctrl})
-        ok = [r for r in rows if r["captured"] >= min_success]
-        if ok:
-            best = min(ok, key=lambda r: (r["effort_median"], r["capture_time_median"]))
-        else:
-            best = max(rows, key=lambda r: (r["captured"], -r["effort_median"]))
+            bar = tqdm(total=len(orbits) + keep * len(radii) * len(Rs), desc="OGY tuning")
+        screened = []
+        for o in orbits:
+            screened.append(score(o, *screen))
+            bar and bar.update()
+        best_orbits = [r["orbit"] for r in sorted(screened, key=rank)[:keep]]
+        for o in best_orbits:
+            for r in radii:
+                for R in Rs:
+                    if (r, R) != tuple(screen):
+                        score(o, r, R)
+                    bar and bar.update()
+        bar and bar.close()
+        best = min(rows, key=rank)
         return (best["controller"], rows) if return_rows else best["controller"]
 
 
@@ -484,26 +501,80 @@ class OGYLock(Controller):
         locks = [locks] if isinstance(locks, OGY) else list(locks)
         if not locks or not all(isinstance(o, OGY) for o in locks):
             raise ValueError("locks must be an OGY controller or a non-empty list of them")
+        if len({(o.m, o.orbit.phase, o.u_max) for o in locks}) != 1:
+            raise ValueError("locks must share control_steps_per_period, section phase and u_max")
         super().__init__(locks[0].u_max)
         from analysis.policies import as_policy
 
         self.policy = as_policy(policy)
         self.locks = locks
+        # every branch of every lock in one table (priority: the order of ``locks``)
+        self._ref = np.concatenate([o._ref for o in locks])            # (branches, m, 2)
+        self._gain = np.concatenate([o._K for o in locks])             # (branches, m, 2)
+        self._lock_of = np.concatenate([np.full(o.orbit.period, i) for i, o in enumerate(locks)])
+        self._r2 = np.concatenate([np.full(o.orbit.period, o.radius ** 2) for o in locks])
+        self._off = np.concatenate([np.full(o.orbit.period, o.saturate == "off") for o in locks])
+
+    def lock_force(self, obs):
+        """``(u, near)``: the acting lock's force and whether any lock's neighbourhood holds the
+        state (rows of ``obs``); u = 0 where none does."""
+        obs = np.asarray(obs, dtype=np.float64)
+        j = self.locks[0]._interval(obs)
+        d = obs[:, None, :2] - self._ref[:, j, :].transpose(1, 0, 2)   # (n, branches, 2)
+        d2 = np.einsum("nbd,nbd->nb", d, d)
+        inside = d2 < self._r2
+        # the first lock whose neighbourhood holds the state, its nearest branch
+        key = np.where(inside, self._lock_of + d2 / (2.0 * self._r2), np.inf)
+        b = np.argmin(key, axis=1)
+        near = np.isfinite(key[np.arange(len(obs)), b])
+        rows = np.arange(len(obs))
+        u = -np.einsum("nd,nd->n", self._gain[b, j], d[rows, b])
+        u = np.where(self._off[b] & (np.abs(u) > self.u_max), 0.0, u)
+        return np.where(near, u, 0.0), near
 
     def force(self, obs):
-        if self.policy is None:
-            u = np.zeros(len(obs))
-        else:
-            a = np.asarray(self.policy(obs.astype(np.float32)), dtype=np.float64).reshape(len(obs))
-            u = self.u_max * np.clip(a, -1.0, 1.0)
-        done = np.zeros(len(obs), bool)
-        for lock in self.locks:
-            near = lock.near(obs) & ~done
-            if near.any():
-                u = np.where(near, lock.force(obs), u)
-                done |= near
-        return u
+        u_lock, near = self.lock_force(obs)
+        if self.policy is None or near.all():
+            return u_lock
+        a = np.asarray(self.policy(obs.astype(np.float32)), dtype=np.float64).reshape(len(obs))
+        return np.where(near, u_lock, self.u_max * np.clip(a, -1.0, 1.0))
 
     def describe(self):
         return {"u_max": self.u_max, "locks": [o.describe() for o in self.locks],
                 "policy": type(self.policy).__name__ if self.policy is not None else None}
+
+    @classmethod
+    def tune(cls, params: OscillatorParams, u_max: float, *, env_kwargs: dict | None = None,
+             radii=(0.02, 0.03, 0.04, 0.05, 0.1), R: float = 1000.0, max_period: int = 2,
+             orbits=None, n: int = 32, periods: float = 500, seed: int = 0,
+             min_success: float = 0.95, progress: bool = True, return_rows: bool = False):
+        """OGY on every UPO of period <= ``max_period`` at once (``policy=None``), the common
+        radius tuned by the rule of :meth:`OGY.tune` (smallest median effort among the radii
+        that capture at least ``min_success`` of the starts; ties: shorter capture time)."""
+        from .evaluate import evaluate
+        from .noninvasive import upo_locks
+
+        kw = {"mu": params.mu, **dict(env_kwargs or {}), "u_max": u_max}
+        cps = int(kw.get("control_steps_per_period", 20))
+        if orbits is None:
+            from analysis.periodic_orbits import find_periodic_orbits
+
+            orbits = find_periodic_orbits(params, max_period,
+                                          steps_per_period=cps * int(kw.get("substeps", 10)))
+        rows = []
+        it = radii
+        if progress:
+            from tqdm.auto import tqdm
+
+            it = tqdm(radii, desc="multi-orbit OGY tuning")
+        for r in it:
+            ctrl = cls(None, upo_locks(params, u_max, radius=r, R=R, orbits=orbits,
+                                       control_steps_per_period=cps))
+            res = evaluate(ctrl, "suppress", env_kwargs=kw, name=f"OGY all UPOs r={r}", n=n,
+                           periods=periods, seed=seed, lyapunov=False)
+            rows.append({**res.metrics, "controller": ctrl, "radius": r})
+        ok = [r for r in rows if r["captured"] >= min_success]
+        best = (min(ok, key=lambda r: (r["effort_median"], r["capture_time_median"])) if ok
+                else max(rows, key=lambda r: (r["captured"], -r["effort_median"])))
+        return (best["controller"], rows) if return_rows else best["controller"]
+

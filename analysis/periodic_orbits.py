@@ -49,7 +49,7 @@ from dwo_env import dynamics
 from dwo_env.params import OscillatorParams
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbits", "period_map", "period_map_jacobian",
-           "orbit_linearization", "periodic_lqr"]
+           "orbit_linearization", "periodic_lqr", "refine_orbit"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -554,3 +554,27 @@ def periodic_lqr(A: np.ndarray, B: np.ndarray, Q, R: float, *, tol: float = 1e-1
         if np.max(np.abs(K - K_old)) <= tol * max(1.0, np.max(np.abs(K))):
             break
     return K
+
+
+def refine_orbit(params: OscillatorParams, point, period: int, *, phase: float = 0.0,
+                 steps_per_period: int = 200, tol: float = 1e-10, method: str = "auto",
+                 fd_step: float = 1e-6) -> PeriodicOrbit:
+    """The period-``period`` orbit through (or Newton-converged from) ``point`` = (x, v).
+
+    Raises ValueError when Newton does not converge to ``|S^k(z) - z| < tol``.
+    """
+    if not isinstance(params, OscillatorParams):
+        raise TypeError(f"params must be an OscillatorParams, got {type(params).__name__}")
+    k, spp, phase = int(period), int(steps_per_period), float(phase) % (2 * math.pi)
+    if method == "auto":
+        method = "variational" if params.p >= 1.0 else "fd"
+    z, res, J = _newton(params, np.asarray(point, dtype=float).reshape(1, 2), k, phase, spp, method,
+                        fd_step, tol, 40, np.array([1e3, 1e3]))
+    if not (np.isfinite(res[0]) and res[0] < tol):
+        raise ValueError(f"no period-{k} orbit found from point={list(point)!r} (residual {res[0]:.3g})")
+    pts = _orbit_points(params, z[0], k, phase, spp)[:k]
+    mult = np.linalg.eigvals(J[0]).astype(complex)
+    mult = mult[np.argsort(-np.abs(mult))]
+    return PeriodicOrbit(period=k, points=pts, multipliers=mult, stable=bool(np.all(np.abs(mult) < 1)),
+                         jacobian=J[0], residual=float(res[0]), phase=phase, steps_per_period=spp,
+                         params=params)

@@ -1,0 +1,173 @@
+"""Non-invasive chaos control at the paper's case: every suppress policy in one evaluation.
+
+    python scripts/noninvasive.py --out figures/noninvasive [--n 32] [--seed 1000]
+
+Policies: uncontrolled, Melnikov cancellation, tuned Pyragas, tuned OGY (one orbit), tuned OGY
+on every UPO of period <= 2 at once, the
+shipped agents ``suppress`` and ``suppress_dr`` and the non-invasive agent
+``suppress_noninvasive`` (when shipped). Same starts (the env's reset distribution, seed
+``--seed``), same horizon, same metrics for all:
+
+OGY's settings come from ``agents/hyperparams/ogy.yml`` (``scripts/tune_ogy.py``, tuned on seed 0).
+
+* 500 periods with the closed-loop Lyapunov diagnostic (``regular``), capture fraction, median
+  time to capture, median total effort ``int u^2 dt``, median steady-state RMS force (last 100
+  periods);
+* 2000 periods (the long horizon), the same capture and effort columns.
+
+Writes ``table_500.md``, ``table_2000.md``, ``per_start_{500,2000}.npz`` (per-start arrays of every
+policy), ``effort_vs_time.png`` (one point per start, one colour per policy) and
+``long_horizon.png`` (x(t), u(t) of the first start of each policy over 2000 periods).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from agents import controllers as C
+from agents.evaluate import evaluate, evaluation_kwargs
+from dwo_env import OscillatorParams
+
+KW = {"mu": 0.24, "u_max": 0.1}
+
+
+def policies(P, u_max):
+    from agents import pretrained
+    from agents.cli import _tuned_pyragas
+    from agents.noninvasive import tuned_ogy
+
+    out = [("uncontrolled", C.ZeroControl(u_max), KW),
+           ("Melnikov cancellation", C.MelnikovCancellation(P, max(u_max, P.mu)),
+            dict(KW, u_max=max(u_max, P.mu)))]
+    K, Kv = _tuned_pyragas()
+    out.append((f"Pyragas (tuned K={K}, Kv={Kv})", C.DelayedFeedback(u_max, K, Kv), KW))
+    ogy = tuned_ogy(P, u_max, "single")
+    d = ogy.describe()
+    out.append((f"OGY (tuned: P{d['period']} saddle, r={d['radius']}, R={d['R']:g})", ogy, KW))
+    multi = tuned_ogy(P, u_max, "all_upos")
+    out.append((f"OGY, all {len(multi.locks)} UPOs of period <= 2 (tuned r={multi.locks[0].radius})",
+                multi, KW))
+    for name in ("suppress", "suppress_dr", "suppress_noninvasive"):
+        if name in pretrained.available():
+            out.append((f"agent {name}", pretrained.load(name),
+                        evaluation_kwargs(pretrained.env_kwargs(name), **KW)))
+    return out
+
+
+def run(pols, periods, n, seed, lyapunov):
+    from tqdm.auto import tqdm
+
+    res = []
+    for label, pol, kw in tqdm(pols, desc=f"{periods} periods"):
+        res.append(evaluate(pol, "suppress", env_kwargs=kw, name=label, n=n, periods=periods, seed=seed,
+                            lyapunov=lyapunov, keep_traces=1))
+    return res
+
+
+def table(results, lyapunov):
+    head = ["policy", "captured [95% CI]", "t_capture (median, periods)", "effort (median)",
+            "steady RMS u (median)", "RMS u (median)"] + (["regular"] if lyapunov else [])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in results:
+        m = r.metrics
+        t = m["capture_time_median"]
+        row = [r.name, f"{m['captured']:.2f} [{m['captured_lo']:.2f}, {m['captured_hi']:.2f}]",
+               "never" if not math.isfinite(t) else f"{t:.1f}", f"{m['effort_median']:.3g}",
+               f"{m['u_rms_steady_median']:.2g}", f"{m['u_rms_median']:.3g}"]
+        if lyapunov:
+            row.append(f"{m['regular']:.2f}")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def save_per_start(results, path):
+    arrays = {}
+    for i, r in enumerate(results):
+        for k, v in r.per_ic.items():
+            arrays[f"{i}:{k}"] = np.asarray(v)
+    arrays["names"] = np.array([r.name for r in results])
+    np.savez_compressed(path, **arrays)
+
+
+def plot_scatter(results, periods, path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9, 6))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    rng = np.random.default_rng(0)
+    for i, r in enumerate(results):
+        t = np.asarray(r.per_ic["capture_time"], float)
+        e = np.maximum(np.asarray(r.per_ic["effort"], float), 1e-7)
+        cap = np.isfinite(t)
+        col = f"C{i % 10}"
+        ax.scatter(t[cap], e[cap], s=14, color=col, label=f"{r.name} ({cap.mean():.0%} captured)")
+        # never captured: drawn at the right edge
+        ax.scatter(periods * (1.08 + 0.04 * rng.random((~cap).sum())), e[~cap], s=14, marker="x", color=col)
+    ax.axvline(periods, color="0.5", lw=0.8, ls=":")
+    ax.text(periods * 1.1, 2e-7, "never\ncaptured", ha="center", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("time to capture (forcing periods; period <= 6 and |u| <= 1e-4 to the end)")
+    ax.set_ylabel("total effort  int u^2 dt  over the horizon")
+    ax.set_title(f"mu = 0.24, u_max = 0.1: one point per start, {periods} periods")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def plot_long(results, path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = len(results)
+    fig = Figure(figsize=(12, 1.6 * n + 1))
+    FigureCanvasAgg(fig)
+    axs = fig.subplots(n, 2, sharex=True, squeeze=False)
+    for i, r in enumerate(results):
+        T = 2 * np.pi / 1.1
+        t = r.traces["t"][:, 0] / T
+        axs[i, 0].plot(t, r.traces["x"][:, 0], lw=0.3, color=f"C{i % 10}")
+        axs[i, 0].set_ylabel("x", fontsize=8)
+        axs[i, 0].set_title(r.name, fontsize=8, loc="left")
+        u = np.abs(r.traces["u"][:, 0])
+        axs[i, 1].semilogy(t, np.maximum(u, 1e-12), lw=0.3, color=f"C{i % 10}")
+        axs[i, 1].set_ylim(1e-12, 1)
+        axs[i, 1].set_ylabel("|u|", fontsize=8)
+    axs[-1, 0].set_xlabel("t / T")
+    axs[-1, 1].set_xlabel("t / T")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="figures/noninvasive")
+    ap.add_argument("--n", type=int, default=32)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--long", type=int, default=2000)
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    P = OscillatorParams(**{k: v for k, v in KW.items() if k == "mu"})
+    pols = policies(P, KW["u_max"])
+    for periods, lyap in ((500, True), (args.long, False)):
+        res = run(pols, periods, args.n, args.seed, lyap)
+        tab = table(res, lyap)
+        print(f"\n{periods} periods, n = {args.n}, seed = {args.seed}\n{tab}")
+        (out / f"table_{periods}.md").write_text(tab + "\n")
+        save_per_start(res, out / f"per_start_{periods}.npz")
+        if periods == 500:
+            plot_scatter(res, periods, out / "effort_vs_time.png")
+        else:
+            plot_long(res, out / "long_horizon.png")
+            plot_scatter(res, periods, out / "effort_vs_time_long.png")
+
+
+if __name__ == "__main__":
+    main()
