@@ -6,7 +6,7 @@
     runs = train_many([{"algo": "ppo", "task": "suppress", "seed": s} for s in range(8)], client)
     results = evaluate_many([{"policy": r, "task": "suppress"} for r in runs], client)
 
-The engine is :func:`analysis.sweep.run_tasks`, the one the chaos maps use: one task per run,
+The engine is :func:`analysis.runner.run_tasks`, the one the chaos maps use: one task per run,
 results streamed back as they finish; a worker lost mid-run makes the scheduler rerun its task.
 Without a client the runs are done one after the other in this process. Run folders are written
 by the workers, so ``out`` must be a path every worker sees (a shared file system; on a
@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from analysis.sweep import connect, run_tasks
+from analysis.runner import connect, run_tasks
 
 __all__ = ["train_many", "evaluate_many", "load_run"]
 

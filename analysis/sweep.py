@@ -3,6 +3,11 @@
     ds = chaos_map(P, {"mu": np.linspace(0, 0.5, 80), "omega": np.linspace(0.4, 2.0, 80)})
     ds = chaos_map(P, axes, client="tcp://scheduler:8786", store="maps/mu_omega.zarr")
     plot_map(ds, "lyapunov")           # with the Melnikov curve mu_c(omega) over it
+    ds = xr.open_zarr("maps/mu_omega.zarr")   # the same Dataset (load_map: verified)
+
+The map engine lives here; the store in :mod:`analysis.map_store`, the plots in
+:mod:`analysis.map_plot`, the task runner in :mod:`analysis.runner` (``load_map``, ``params_of``
+and ``plot_map`` are re-exported here).
 
 Every grid point is one lane of the diagnostics' numba kernels (:mod:`analysis._kernels`): the
 point's parameters are per-lane constants, every point restarts from the same initial condition
@@ -12,9 +17,11 @@ the stroboscopic section ``t = kT`` of the ``periods`` averaged periods.
 
 Engine
 ------
-The grid (C order over the axes, first axis slowest) is cut into blocks of ``block_size``
-consecutive points; a block is one call of the lanes kernel over all its lanes (no Python per
-point or per step) followed by one batched 0-1 test kernel. Blocks are the unit of work:
+The grid (C order over the axes, first axis slowest) is cut into blocks of at most
+``block_size`` consecutive points (whole rows of a 2-D grid, or pieces of one row:
+:class:`analysis.map_store.BlockGrid`); a block is one call of the lanes kernel over all its
+lanes (no Python per point or per step) followed by one batched 0-1 test kernel. Blocks are the
+unit of work, run by :func:`analysis.runner.run_tasks`:
 
 * local (``client=None``): blocks run one after the other, each kernel numba-parallel over
   sub-blocks of lanes (``prange``), with a tqdm bar over the points;
@@ -28,13 +35,20 @@ depend on its block, on the block size or on the backend: local and Dask maps ar
 
 Store and resume
 ----------------
-With ``store=path`` (zarr v3 directory) every finished block is written at once: one chunk per
-block of each measure (flat arrays over the points), then the block's flag in a ``done`` mask.
-zarr's local store writes chunks atomically (temporary file + rename), so an interruption
-(Ctrl-C, a crash, ``max_blocks``) loses at most the blocks in flight; calling ``chaos_map``
-again with the same arguments skips the blocks already done. The store's attributes hold the
-map's settings; a store made with other settings is refused (``overwrite=True`` starts afresh).
-:func:`load_map` reads a store (complete or not) into the same Dataset.
+With ``store=path`` (a zarr v3 directory, :mod:`analysis.map_store`) every finished block is
+written at once: one chunk of each measure (2-D arrays over the grid, crc32c-sealed), then its
+checksums (a keyed BLAKE2b digest per block and measure, bound to the block's position and the
+map's fingerprint), then its chunk of the ``done`` mask. An interruption (Ctrl-C, a crash,
+SIGKILL, ``max_blocks``) loses at most the blocks in flight; calling ``chaos_map`` again with the
+same arguments verifies every block already written and skips those that verify. A missing,
+truncated, corrupted (one flipped bit) or moved/swapped chunk fails verification: the block is
+named in a RuntimeWarning and recomputed, never returned as data. The store's attributes hold
+the map's settings and a ``fingerprint`` that includes the dwo_env version and a content
+identity of the policy (:func:`policy_identity`); a store made with other settings, another
+policy or another dwo_env version is refused (``overwrite=True`` starts afresh).
+:func:`load_map` reads a store (complete or not) into the same Dataset, verified (damaged
+blocks raise :class:`StoreDamageError`), and ``xr.open_zarr(path)`` opens it as that Dataset
+too (unverified, but a chunk that fails its crc32c does not decode).
 
 A Dask worker that dies mid-map loses only the tasks it was running (and results not yet fetched):
 the scheduler reruns them elsewhere (``distributed.scheduler.allowed-failures`` times, default 3).
@@ -75,17 +89,20 @@ the closed-loop driver of :func:`analysis.lyapunov.max_lyapunov_batch` (zero-ord
 env, the policy acting on both trajectories, default ``d0 = 1e-4``). That driver takes one set of
 parameters per call, so a block loops over its points in Python (one policy call per control
 step per point): expect it to be orders of magnitude slower than the open loop. On Dask the
-policy is pickled into every task.
+policy is pickled into every task. With ``store=`` the policy must have a content identity
+(an SB3 model or torch module: its weights; a controller with ``describe()``: its gains;
+:func:`analysis.policies.zero_policy`) or be named by ``policy_key=``: a plain callable (a
+lambda, a closure) is refused, since two of them cannot be told apart.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import json
 import math
 import os
-import uuid
 import warnings
 from collections.abc import Mapping
 
@@ -96,15 +113,19 @@ from dwo_env.dynamics import power_mode
 from dwo_env.params import FIELDS, OscillatorParams
 
 from . import _kernels as K
+from .map_plot import plot_map
+from .map_store import (STORE_VERSION, BlockGrid, MapStore, StoreDamageError, build_dataset, canon,
+                        load_map, params_of)
+from .runner import connect, run_tasks
 
 __all__ = [
     "chaos_map",
     "load_map",
     "plot_map",
-    "run_tasks",
-    "connect",
     "zero_one_batch",
     "params_of",
+    "policy_identity",
+    "StoreDamageError",
     "MEASURES",
     "DEFAULT_MEASURES",
     "DEFAULT_BLOCK_SIZE",
@@ -126,7 +147,6 @@ DEFAULT_MEASURES = ("lyapunov", "zero_one", "melnikov_ratio", "well_occupancy")
 DEFAULT_BLOCK_SIZE = 512
 _NEEDS_LYAP = {"lyapunov", "lyapunov_stderr"}
 _NEEDS_STROBE = {"zero_one", "well_occupancy"}
-_STORE_VERSION = 1
 
 
 # =========================================================================== 0-1 test, batched
@@ -216,6 +236,71 @@ def zero_one_batch(series: np.ndarray, *, n_c: int = 100, seed: int | None = 0, 
     return out
 
 
+# =========================================================================== policy identity
+def _qualname(obj) -> str:
+    inner = getattr(obj, "__wrapped__", obj)
+    name = getattr(inner, "__qualname__", None) or type(inner).__qualname__
+    return f"{getattr(inner, '__module__', None) or type(inner).__module__}.{name}"
+
+
+def _hash_arrays(h, named) -> None:
+    for name, t in named:
+        if hasattr(t, "detach"):
+            t = t.detach().cpu().numpy()
+        a = np.ascontiguousarray(np.asarray(t))
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+
+
+def policy_identity(policy, key: str | None = None) -> dict | None:
+    """A content identity of a closed-loop policy, or None when it cannot be known.
+
+    Parameters
+    ----------
+    policy : callable or SB3-style model
+        As ``chaos_map``'s ``policy=`` (adapters of :mod:`analysis.policies` are unwrapped).
+    key : str, optional
+        A user-supplied identity (any string that changes whenever the policy does); used as is.
+
+    Returns
+    -------
+    dict or None
+        ``{"kind", "name", "sha256"}``: ``"weights"`` (sha256 over the names, dtypes, shapes and
+        bytes of ``policy.policy.state_dict()`` or ``policy.state_dict()``: SB3 models and torch
+        modules), ``"gains"`` (sha256 of the class and ``describe()``, plus ``params`` when it
+        has them: the controllers of :mod:`agents.controllers`), ``"zero"`` for
+        :func:`analysis.policies.zero_policy`, ``"key"`` for a user key. None for any other
+        callable (two lambdas, or two closures of one factory, are indistinguishable by name).
+    """
+    from .policies import zero_policy
+
+    name = _qualname(policy)
+    if key is not None:
+        if not isinstance(key, str) or not key:
+            raise ValueError(f"policy_key={key!r}: allowed a non-empty string naming the policy")
+        return {"kind": "key", "name": name, "key": key}
+    inner = getattr(policy, "__wrapped__", policy)
+    if inner is zero_policy:
+        return {"kind": "zero", "name": name}
+    h = hashlib.sha256(name.encode())
+    sd = None
+    for owner in (getattr(inner, "policy", None), inner):
+        if owner is not None and callable(getattr(owner, "state_dict", None)):
+            sd = owner.state_dict()
+            break
+    if sd is not None:
+        _hash_arrays(h, sorted(sd.items()))
+        return {"kind": "weights", "name": name, "sha256": h.hexdigest()}
+    if callable(getattr(inner, "describe", None)):
+        desc = {"describe": inner.describe()}
+        par = getattr(inner, "params", None)
+        if dataclasses.is_dataclass(par):
+            desc["params"] = dataclasses.asdict(par)
+        h.update(json.dumps(desc, sort_keys=True, default=repr).encode())
+        return {"kind": "gains", "name": name, "sha256": h.hexdigest()}
+    return None
+
+
 # =========================================================================== the map's spec
 @dataclasses.dataclass(frozen=True, eq=False)
 class MapSpec:
@@ -239,10 +324,15 @@ class MapSpec:
     zo_tol: float
     policy: object = None
     control: object = None        # analysis.policies.ControlSettings (closed loop)
+    policy_id: object = None      # policy_identity(policy, policy_key): dict or None
 
     @property
     def shape(self) -> tuple:
         return tuple(v.size for v in self.values)
+
+    @property
+    def grid(self) -> BlockGrid:
+        return BlockGrid(self.shape, self.block_size)
 
     @property
     def n_points(self) -> int:
@@ -250,11 +340,11 @@ class MapSpec:
 
     @property
     def n_blocks(self) -> int:
-        return -(-self.n_points // self.block_size)
+        return self.grid.n_blocks
 
     def block_range(self, b: int) -> tuple[int, int]:
-        lo = b * self.block_size
-        return lo, min(self.n_points, lo + self.block_size)
+        """Flat C-order point range of block ``b`` (see :class:`analysis.map_store.BlockGrid`)."""
+        return self.grid.range(b)
 
     def columns(self, lo: int, hi: int) -> dict:
         """Per-point values of all fields for the points ``lo..hi-1`` (flat C-order indices)."""
@@ -277,13 +367,15 @@ class MapSpec:
 
     def fingerprint(self) -> dict:
         """JSON-able settings that define the map (stored, compared on resume)."""
+        from dwo_env import __version__
+
         pol = None
         if self.policy is not None:
-            inner = getattr(self.policy, "__wrapped__", self.policy)
-            name = getattr(inner, "__qualname__", None) or type(inner).__qualname__
-            pol = f"{getattr(inner, '__module__', None) or type(inner).__module__}.{name}"
+            pol = self.policy_id if self.policy_id is not None else {
+                "kind": "unkeyed", "name": _qualname(self.policy)}
         return {
-            "version": _STORE_VERSION,
+            "version": STORE_VERSION,
+            "dwo_env_version": __version__,
             "params": {f: getattr(self.params, f) for f in FIELDS},
             "dims": list(self.dims),
             "values": {d: [float(x) for x in v] for d, v in zip(self.dims, self.values)},
@@ -410,110 +502,6 @@ def _closed_block(spec: MapSpec, lo: int, hi: int, lyap: bool, strobe: bool):
     return lam, err, sx, xmin, xmax, urms, xf
 
 
-# =========================================================================== task engine
-def connect(client):
-    """``(client, owned)``: a distributed.Client from a Client or a scheduler address."""
-    if client is None:
-        return None, False
-    if isinstance(client, (str, os.PathLike)):
-        from distributed import Client
-
-        return Client(str(client)), True
-    if not hasattr(client, "submit"):
-        raise ValueError(f"client must be None, a distributed.Client or a scheduler address, got "
-                         f"{type(client).__name__}")
-    return client, False
-
-
-def run_tasks(fn, tasks, client=None, *, on_result=None, name: str = "task", retries: int | None = None):
-    """Run ``fn(*args)`` for every ``args`` tuple of ``tasks``: sequentially here, or on Dask.
-
-    With a client each call is one task (``client.submit``; a worker lost mid-task makes the
-    scheduler rerun it), and results are handed over in completion order
-    (``distributed.as_completed``) to ``on_result(index, result)`` as they arrive; locally, in
-    order. An exception in a task (or in ``on_result``) cancels the tasks not yet finished and is
-    raised. Returns the list of results in task order when ``on_result`` is None, else None.
-    """
-    tasks = [tuple(t) for t in tasks]
-    results = [None] * len(tasks) if on_result is None else None
-
-    def take(i, res):
-        if results is not None:
-            results[i] = res
-        else:
-            on_result(i, res)
-
-    if client is None:
-        for i, args in enumerate(tasks):
-            take(i, fn(*args))
-        return results
-    from distributed import as_completed
-
-    token = uuid.uuid4().hex[:12]
-    futures = {}
-    for i, args in enumerate(tasks):
-        fut = client.submit(fn, *args, key=f"{name}-{token}-{i}", retries=retries)
-        futures[fut] = i
-    pending = set(futures)
-    try:
-        for fut in as_completed(list(futures)):
-            res = fut.result()
-            pending.discard(fut)
-            take(futures[fut], res)
-            fut.release()
-    finally:
-        if pending:
-            client.cancel(list(pending))
-    return results
-
-
-# =========================================================================== store
-def _open_store(path, spec: MapSpec, overwrite: bool):
-    """Open or create the zarr store of ``spec``; returns ({name: zarr array}, done mask)."""
-    import zarr
-
-    fp = spec.fingerprint()
-    path = os.fspath(path)
-    exists = os.path.exists(os.path.join(path, "zarr.json"))
-    if exists and not overwrite:
-        g = zarr.open_group(store=path, mode="r+")
-        old = g.attrs.get("chaos_map")
-        if old is None:
-            raise ValueError(f"store={path!r} exists and is not a chaos_map store; pass "
-                             "overwrite=True or another path")
-        if _canon(old) != _canon(fp):
-            diff = sorted(k for k in set(old) | set(fp) if _canon(old.get(k)) != _canon(fp.get(k)))
-            raise ValueError(f"store={path!r} holds a different map (settings differ in {diff}); "
-                             "pass the same settings to resume, overwrite=True to start again, "
-                             "or another path")
-        arrays = {name: g[name] for name in (*spec.measures, "done")}
-        return arrays, np.asarray(arrays["done"][:], dtype=bool)
-    g = zarr.open_group(store=path, mode="w")
-    nb, npts, bs = spec.n_blocks, spec.n_points, spec.block_size
-    arrays = {}
-    for m in spec.measures:
-        arrays[m] = g.create_array(m, shape=(npts,), chunks=(bs,), dtype="float64",
-                                   fill_value=np.nan)
-    arrays["done"] = g.create_array("done", shape=(nb,), chunks=(min(nb, 256),), dtype="bool",
-                                    fill_value=False)
-    for d, v in zip(spec.dims, spec.values):
-        a = g.create_array(f"coord_{d}", shape=v.shape, dtype="float64")
-        a[:] = v
-    g.attrs["chaos_map"] = fp
-    return arrays, np.zeros(nb, dtype=bool)
-
-
-def _canon(obj) -> str:
-    return json.dumps(obj, sort_keys=True)
-
-
-def _write_block(arrays: dict, spec: MapSpec, b: int, res: dict) -> None:
-    lo, hi = spec.block_range(b)
-    for m in spec.measures:
-        arrays[m][lo:hi] = res[m]     # one whole chunk per measure (atomic on a local store)
-    arrays["done"][b] = True          # last: a block counts only once all its chunks are in
-
-
 # =========================================================================== validation
 def _check_axes(params: OscillatorParams, axes, gamma_equals_q: bool):
     if not isinstance(axes, Mapping):
@@ -564,7 +552,7 @@ def _check_measures(measures, closed: bool) -> tuple:
 
 def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, steps_per_period,
                d0, renorm_every, block_size, gamma_equals_q, zero_one_n_c, zero_one_seed,
-               zero_one_tol, policy, control) -> MapSpec:
+               zero_one_tol, policy, control, policy_key=None, store=None) -> MapSpec:
     K.check_params(params)
     gamma_equals_q = bool(gamma_equals_q)
     dims, values = _check_axes(params, axes, gamma_equals_q)
@@ -583,20 +571,30 @@ def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, st
     n_c = K.check_int("zero_one_n_c", zero_one_n_c, 1)
     tol = K.check_float("zero_one_tol", zero_one_tol)
     ctl = None
+    pid = None
     if closed:
         from .policies import ControlSettings, as_policy
 
         as_policy(policy)  # validates
+        pid = policy_identity(policy, policy_key)
+        if pid is None and store is not None:
+            raise ValueError(f"policy {_qualname(policy)} has no content identity (not an SB3 "
+                             "model, a torch module or a controller with describe()), so a resumed "
+                             "store could merge blocks of two different policies: pass "
+                             "policy_key='...' (a string that changes whenever the policy does) "
+                             "to use store=, or run without a store")
         ctl = ControlSettings.make(**dict(control or {}))
         if spp % ctl.control_steps_per_period:
             raise ValueError(f"steps_per_period={spp} must be a multiple of control_steps_per_period="
                              f"{ctl.control_steps_per_period} (whole RK4 steps per control interval)")
     elif control:
         raise ValueError("control settings are given but no policy: pass policy= for a closed loop")
+    elif policy_key is not None:
+        raise ValueError("policy_key is given but no policy: pass policy= for a closed loop")
     return MapSpec(params=params, dims=dims, values=values, measures=measures, x0=x0, v0=v0,
                    transient=tr, periods=n, spp=spp, d0=d0, R=R, block_size=bs,
                    gamma_equals_q=gamma_equals_q, n_c=n_c, zo_seed=zero_one_seed, zo_tol=tol,
-                   policy=policy, control=ctl)
+                   policy=policy, control=ctl, policy_id=pid)
 
 
 # =========================================================================== public API
@@ -607,7 +605,8 @@ def chaos_map(params: OscillatorParams, axes: Mapping, measures=DEFAULT_MEASURES
               client=None, store=None, overwrite: bool = False, block_size: int | None = None,
               max_blocks: int | None = None, parallel: bool | None = None,
               zero_one_n_c: int = 100, zero_one_seed: int | None = 0, zero_one_tol: float = 1e-9,
-              progress: bool = True, on_block=None, retries: int | None = None):
+              progress: bool = True, on_block=None, retries: int | None = None,
+              policy_key: str | None = None):
     """Chaos measures on a grid of one or two OscillatorParams fields (local or Dask).
 
     Parameters
@@ -633,14 +632,23 @@ def chaos_map(params: OscillatorParams, axes: Mapping, measures=DEFAULT_MEASURES
         ``params.gamma``.
     policy : callable or SB3 model, optional
         Closed loop (see the module docstring); ``control`` holds ``control_steps_per_period``,
-        ``u_max``, ``task``, ``task_options`` as for ``max_lyapunov_batch``.
+        ``u_max``, ``task``, ``task_options`` as for ``max_lyapunov_batch``. Its content
+        identity (:func:`policy_identity`: SB3 weights, controller gains) is part of the map's
+        fingerprint; with ``store=`` a policy without one needs ``policy_key``.
+    policy_key : str, optional
+        A name for ``policy`` that changes whenever the policy does (used instead of its content
+        hash; required for a plain callable with ``store=``).
     client : distributed.Client or str, optional
         Dask backend: a client or a scheduler address. None runs here.
     store : path, optional
-        zarr directory: results are written per block as they arrive and a rerun resumes (blocks
-        already done are skipped). ``overwrite=True`` discards a store with other settings.
+        zarr directory (:mod:`analysis.map_store`): results are written per block as they
+        arrive, each block with its checksums, and a rerun resumes: blocks done and verified
+        are skipped, damaged ones (missing, truncated, corrupted or moved chunks) are reported
+        in a RuntimeWarning and recomputed. ``overwrite=True`` discards a store with other
+        settings. ``xr.open_zarr(store)`` reads it as the returned Dataset.
     block_size : int, optional
-        Points per block (default :data:`DEFAULT_BLOCK_SIZE`); part of the store's settings.
+        At most this many points per block (default :data:`DEFAULT_BLOCK_SIZE`; a block is
+        whole rows of a 2-D grid, or a piece of one row); part of the store's settings.
     max_blocks : int, optional
         Compute at most this many of the missing blocks, then return (a partial map; resume
         later with the same store).
@@ -659,21 +667,26 @@ def chaos_map(params: OscillatorParams, axes: Mapping, measures=DEFAULT_MEASURES
     Returns
     -------
     xarray.Dataset
-        One variable per measure with dims named after the axes and their values as
-        coordinates, ``done`` (bool: the point's block is computed), and attrs recording the
-        settings (``params_<field>``, schedule, backend, ``complete``, ``fingerprint`` JSON).
+        One variable per measure (float64, ``long_name``, ``units``, ``description``) with dims
+        named after the axes and their values as coordinates (``long_name``, ``units``),
+        ``done`` (uint8, 1 where the point's block is computed; ``flag_values``,
+        ``flag_meanings``), and netCDF-safe attrs recording the settings
+        (``dwo_env_version``, ``params_<field>`` for every field, schedule, 0-1 test and control
+        settings, backend, ``complete``, ``fingerprint`` JSON).
 
     Raises
     ------
     ValueError
-        Unknown field or measure, empty axis, out-of-range values, a store of another map.
+        Unknown field or measure, empty axis, out-of-range values, a store of another map (or
+        of another policy, or written by another dwo_env version), a plain callable policy
+        with ``store=`` and no ``policy_key``.
     """
     spec = _make_spec(params, axes, measures, x0=x0, v0=v0, transient_periods=transient_periods,
                       periods=periods, steps_per_period=steps_per_period, d0=d0,
                       renorm_every=renorm_every, block_size=block_size,
                       gamma_equals_q=gamma_equals_q, zero_one_n_c=zero_one_n_c,
                       zero_one_seed=zero_one_seed, zero_one_tol=zero_one_tol, policy=policy,
-                      control=control)
+                      control=control, policy_key=policy_key, store=store)
     if max_blocks is not None:
         max_blocks = K.check_int("max_blocks", max_blocks, 0)
     cl, owned = connect(client)
@@ -684,15 +697,38 @@ def chaos_map(params: OscillatorParams, axes: Mapping, measures=DEFAULT_MEASURES
             cl.close()
 
 
+def _open_store(path, spec: MapSpec, overwrite: bool, backend: str):
+    """The MapStore of ``spec`` at ``path`` (created, or opened, checked and verified) and its
+    verified data and done mask; damaged blocks are reported and forgotten (recomputed)."""
+    fp = spec.fingerprint()
+    path = os.fspath(path)
+    if os.path.exists(os.path.join(path, "zarr.json")) and not overwrite:
+        st = MapStore.open(path, mode="r+")
+        if canon(st.fp) != canon(fp):
+            diff = sorted(k for k in set(st.fp) | set(fp) if canon(st.fp.get(k)) != canon(fp.get(k)))
+            raise ValueError(f"store={path!r} holds a different map (settings differ in {diff}); "
+                             "pass the same settings to resume, overwrite=True to start again, "
+                             "or another path")
+        data, done, damaged = st.verify()
+        if damaged:
+            warnings.warn(f"store={path!r}: {len(damaged)} damaged block(s), recomputed: "
+                          f"{st.describe_damage(damaged)}", RuntimeWarning, stacklevel=4)
+            st.forget(damaged)
+        return st, data, done
+    st = MapStore.create(path, fp, backend)
+    return st, None, np.zeros(spec.n_blocks, dtype=bool)
+
+
 def _run_map(spec, client, store, overwrite, max_blocks, parallel, progress, on_block, retries):
     nb = spec.n_blocks
+    backend = "dask" if client is not None else "local"
     data = {m: np.full(spec.n_points, np.nan) for m in spec.measures}
-    arrays = None
+    st = None
     if store is not None:
-        arrays, done = _open_store(store, spec, overwrite)
-        if done.any():
+        st, old, done = _open_store(store, spec, overwrite, backend)
+        if old is not None:
             for m in spec.measures:
-                data[m][:] = arrays[m][:]
+                data[m][:] = old[m]
     else:
         done = np.zeros(nb, dtype=bool)
     todo = [b for b in range(nb) if not done[b]]
@@ -716,8 +752,8 @@ def _run_map(spec, client, store, overwrite, max_blocks, parallel, progress, on_
         lo, hi = spec.block_range(b)
         for m in spec.measures:
             data[m][lo:hi] = res[m]
-        if arrays is not None:
-            _write_block(arrays, spec, b, res)
+        if st is not None:
+            st.write_block(b, res)
         done[b] = True
         nonfinite[0] += res["_nonfinite"]
         if bar is not None:
@@ -731,155 +767,9 @@ def _run_map(spec, client, store, overwrite, max_blocks, parallel, progress, on_
     finally:
         if bar is not None:
             bar.close()
+        if st is not None:
+            st.finish(int(done.sum()), backend)
     if nonfinite[0]:
         warnings.warn(f"{nonfinite[0]} of {spec.n_points} points became non-finite (the trajectory "
                       "escaped); their measures are NaN", RuntimeWarning, stacklevel=3)
-    return _dataset(spec.fingerprint(), data, done, backend="dask" if client is not None else "local")
-
-
-def _dataset(fp: dict, data: dict, done: np.ndarray, backend: str | None = None):
-    import xarray as xr
-
-    dims = tuple(fp["dims"])
-    coords = {d: np.asarray(fp["values"][d], dtype=np.float64) for d in dims}
-    shape = tuple(coords[d].size for d in dims)
-    bs = fp["block_size"]
-    n = int(np.prod(shape))
-    done_pts = np.repeat(done, bs)[:n].reshape(shape)
-    vars_ = {}
-    for m in fp["measures"]:
-        vals = np.where(done_pts, np.asarray(data[m], dtype=np.float64).reshape(shape), np.nan)
-        vars_[m] = (dims, vals,
-                    {"long_name": m, "description": MEASURES[m]})
-    vars_["done"] = (dims, done_pts, {"description": "point's block computed"})
-    attrs = {f"params_{k}": float(v) for k, v in fp["params"].items()}
-    fixed = [f for f in FIELDS if f not in dims and not (f == "gamma" and fp["gamma_equals_q"]
-                                                         and "q" in dims)]
-    attrs.update({
-        "fixed_fields": ",".join(fixed),
-        "measures": ",".join(fp["measures"]),
-        "x0": fp["x0"], "v0": fp["v0"],
-        "transient_periods": fp["transient_periods"], "periods": fp["periods"],
-        "steps_per_period": fp["steps_per_period"], "d0": fp["d0"],
-        "renorm_every": fp["renorm_every"], "block_size": bs,
-        "gamma_equals_q": int(fp["gamma_equals_q"]),
-        "zero_one_n_c": fp["zero_one"]["n_c"],
-        "zero_one_seed": -1 if fp["zero_one"]["seed"] is None else int(fp["zero_one"]["seed"]),
-        "zero_one_tol": fp["zero_one"]["tol"],
-        "closed_loop": int(fp["policy"] is not None),
-        "policy": fp["policy"] or "",
-        "n_blocks": int(done.size), "n_blocks_done": int(done.sum()),
-        "complete": int(bool(done.all())),
-        "well_occupancy_definition": "fraction of stroboscopic samples x(kT) > 0",
-        "fingerprint": json.dumps(fp, sort_keys=True),
-    })
-    if backend is not None:
-        attrs["backend"] = backend
-    return xr.Dataset(vars_, coords=coords, attrs=attrs)
-
-
-def load_map(store):
-    """The Dataset of a chaos_map zarr store (NaN and ``done = False`` where not computed)."""
-    import zarr
-
-    g = zarr.open_group(store=os.fspath(store), mode="r")
-    fp = g.attrs.get("chaos_map")
-    if fp is None:
-        raise ValueError(f"store={os.fspath(store)!r} is not a chaos_map store")
-    data = {m: g[m][:] for m in fp["measures"]}
-    return _dataset(fp, data, np.asarray(g["done"][:], dtype=bool), backend=None)
-
-
-def params_of(ds) -> OscillatorParams:
-    """The fixed OscillatorParams of a chaos_map Dataset (its ``params_<field>`` attrs)."""
-    return OscillatorParams(**{f: float(ds.attrs[f"params_{f}"]) for f in FIELDS})
-
-
-def plot_map(ds, measure: str, ax=None, *, melnikov: bool = True, cmap=None, vmin=None,
-             vmax=None, colorbar: bool = True):
-    """Draw ``ds[measure]`` (a 2-D map as an image, a 1-D map as a line); returns the axes.
-
-    2-D: the second dim is horizontal, the first vertical, except that mu is always vertical
-    when the other axis is omega (the paper's mu-omega plane). With ``melnikov=True`` the
-    Melnikov curve is drawn over the map: ``mu_c(omega)`` (``critical_amplitude`` at the fixed
-    params) when the axes are (mu, omega) in either order; otherwise the contour
-    ``melnikov_ratio = 1`` when that measure is in ``ds``. lambda_1 uses a diverging map centred
-    at 0.
-    """
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import TwoSlopeNorm
-
-    if measure not in ds.data_vars or measure == "done":
-        raise ValueError(f"measure {measure!r} is not in the dataset: allowed "
-                         f"{[m for m in ds.data_vars if m != 'done']}")
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 4.5))
-    da = ds[measure]
-    dims = list(da.dims)
-    labels = {"mu": r"$\mu$", "omega": r"$\omega$", "alpha": r"$\alpha$", "p": r"$p$",
-              "q": r"$q$", "delta": r"$\delta$", "gamma": r"$\gamma$"}
-    title = {"lyapunov": r"$\lambda_1$", "zero_one": "0-1 test K", "well_occupancy":
-             "well occupancy (x>0)", "melnikov_ratio": r"$\mu/\mu_c$"}.get(measure, measure)
-    if len(dims) == 1:
-        d = dims[0]
-        ax.plot(ds[d].values, da.values, ".-", ms=3, lw=0.8)
-        ax.set_xlabel(labels.get(d, d))
-        ax.set_ylabel(title)
-        if measure == "lyapunov":
-            ax.axhline(0.0, color="0.4", lw=0.8)
-        if melnikov and d == "mu":
-            w = float(ds["omega"]) if "omega" in ds.coords and ds["omega"].ndim == 0 else None
-            muc = _mu_c_curve(ds, w)
-            if muc is not None:
-                ax.axvline(float(muc), color="k", ls="--", lw=1.0, label=r"$\mu_c$")
-                ax.legend(fontsize=8)
-        return ax
-    ydim, xdim = dims
-    if set(dims) == {"mu", "omega"}:
-        ydim, xdim = "mu", "omega"
-    z = da.transpose(ydim, xdim).values
-    xs, ys = ds[xdim].values, ds[ydim].values
-    norm = None
-    if measure == "lyapunov":
-        fin = z[np.isfinite(z)]
-        lo = float(np.min(fin)) if vmin is None and fin.size else (vmin if vmin is not None else -1.0)
-        hi = float(np.max(fin)) if vmax is None and fin.size else (vmax if vmax is not None else 1.0)
-        lo, hi = min(lo, -1e-6), max(hi, 1e-6)
-        norm = TwoSlopeNorm(vcenter=0.0, vmin=lo, vmax=hi)
-        cmap = cmap or "RdBu_r"
-        kw = {"norm": norm}
-    else:
-        kw = {"vmin": vmin, "vmax": vmax}
-        cmap = cmap or "viridis"
-    im = ax.pcolormesh(xs, ys, z, shading="nearest", cmap=cmap, rasterized=True, **kw)
-    if colorbar:
-        ax.figure.colorbar(im, ax=ax, label=title)
-    if melnikov:
-        if xdim == "omega" and ydim == "mu":
-            w = np.linspace(float(xs.min()), float(xs.max()), 400)
-            muc = _mu_c_curve(ds, w)
-            if muc is not None:
-                ax.plot(w, muc, "k-", lw=1.6, label=r"Melnikov $\mu_c(\omega)$")
-                ax.set_ylim(float(ys.min()), float(ys.max()))
-                ax.legend(fontsize=8, loc="upper left")
-        elif "melnikov_ratio" in ds.data_vars:
-            r = ds["melnikov_ratio"].transpose(ydim, xdim).values
-            if np.any(np.isfinite(r)) and np.nanmin(r) < 1 < np.nanmax(r):
-                ax.contour(xs, ys, r, levels=[1.0], colors="k", linewidths=1.6)
-                ax.contourf(xs, ys, np.where(np.isfinite(r), r, 0.0), levels=[-np.inf, 1.0],
-                            colors="none", hatches=["//"])
-                ax.plot([], [], "k-", lw=1.6, label=r"Melnikov $\mu=\mu_c$ (hatched: $\mu<\mu_c$)")
-                ax.legend(fontsize=8, loc="upper left")
-    ax.set_xlabel(labels.get(xdim, xdim))
-    ax.set_ylabel(labels.get(ydim, ydim))
-    ax.set_title(title)
-    return ax
-
-
-def _mu_c_curve(ds, omega):
-    from dwo_env.melnikov import critical_amplitude
-
-    try:
-        return critical_amplitude(params_of(ds), omega=omega)
-    except ValueError:
-        return None
+    return build_dataset(spec.fingerprint(), data, done, backend)

@@ -30,7 +30,8 @@ import numpy as np
 
 from dwo_env.params import OscillatorParams
 
-from analysis.sweep import chaos_map, plot_map
+from analysis.map_plot import plot_map
+from analysis.sweep import chaos_map
 
 PARAMS = OscillatorParams(alpha=0.1, p=0.5, q=2.5, delta=-2.0, gamma=2.5, mu=0.24, omega=1.1)
 MEASURES = ("lyapunov", "zero_one", "melnikov_ratio", "well_occupancy", "x_min", "x_max")

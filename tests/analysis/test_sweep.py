@@ -1,5 +1,7 @@
 """Chaos maps (analysis.sweep): local vs Dask, worker loss, interrupt and resume, bad input.
 
+The store's integrity and its reading by xarray: tests/analysis/test_map_store.py.
+
 Equalities are bitwise: every grid point is one lane of the same numba kernel doing the same
 floating-point operations whatever its block, the block size, the thread count or the process
 (power modes are fixed per map, the forcing phase is per lane when omega is an axis), and the
@@ -8,7 +10,6 @@ batched 0-1 test repeats zero_one_test's sums in the same order.
 
 import os
 import signal
-import time
 
 import numpy as np
 import pytest
@@ -18,7 +19,9 @@ from dwo_env.melnikov import critical_amplitude
 
 from analysis.bifurcation import bifurcation_diagram
 from analysis.lyapunov import max_lyapunov
-from analysis.sweep import chaos_map, load_map, plot_map, zero_one_batch
+from analysis.map_plot import plot_map
+from analysis.map_store import load_map
+from analysis.sweep import chaos_map, zero_one_batch
 from analysis.zero_one import zero_one_test
 
 distributed = pytest.importorskip("distributed")
@@ -161,7 +164,9 @@ def test_interrupt_and_resume_from_store(tmp_path, local_map):
     store = tmp_path / "map.zarr"
     part = chaos_map(P, AXES, ALL, block_size=5, store=store, max_blocks=1, **SHORT)
     assert part.attrs["complete"] == 0 and part.attrs["n_blocks_done"] == 1
-    assert int(part.done.sum()) == 5 and np.isnan(part.lyapunov.values.ravel()[5:]).all()
+    # blocks of at most 5 points are whole rows of 4 omegas: 3 blocks
+    assert part.attrs["n_blocks"] == 3 and part.done.values.tolist() == [[1] * 4, [0] * 4, [0] * 4]
+    assert np.isnan(part.lyapunov.values[1:]).all() and np.isfinite(part.lyapunov.values[0]).all()
     # an exception (here from the monitoring callback) interrupts the next run after one block
     def stop(block, n_done, n_total):
         raise KeyboardInterrupt
@@ -229,20 +234,15 @@ def test_killed_worker_costs_only_its_blocks(client):
     kw = dict(transient_periods=20, periods=60, block_size=3, progress=False)
     m = ("lyapunov", "zero_one")
     pids = client.run(os.getpid)
-    lost = []
+    killed = []
 
     def kill_one(block, n_done, n_total):
-        if lost:
+        if killed:
             return
-        processing = client.processing()
-        busy = [w for w, keys in processing.items() if keys]
+        busy = [w for w, keys in client.processing().items() if keys]
         assert busy, "no block in flight to kill"
-        w = busy[0]
-        os.kill(pids[w], signal.SIGSTOP)     # freeze it, let the scheduler settle, then look
-        time.sleep(0.3)
-        lost.extend(client.processing()[w])  # what the worker holds and is assigned ...
-        lost.extend(client.has_what().get(w, ()))
-        os.kill(pids[w], signal.SIGKILL)     # ... is all the kill may cost
+        killed.append(busy[0])
+        os.kill(pids[busy[0]], signal.SIGKILL)
 
     ds = chaos_map(P, axes, m, client=client, on_block=kill_one, **kw)
     ref = chaos_map(P, axes, m, **kw)
@@ -259,8 +259,15 @@ def test_killed_worker_costs_only_its_blocks(client):
 
     counts = client.run_on_scheduler(entries_into_processing)
     rerun = {k for k, c in counts.items() if c > 1}
+    # what the kill cost, as the scheduler recorded it when it removed the worker (no timing:
+    # the "remove-worker" event lists the tasks it was processing and the results it held)
+    removed = [msg for _, msg in client.get_events("all")
+               if isinstance(msg, dict) and msg.get("action") == "remove-worker"
+               and msg.get("worker") == killed[0]]
+    assert len(removed) == 1, removed
+    lost = set(removed[0]["processing-tasks"]) | set(removed[0]["lost-computed-tasks"])
     # the blocks that were assigned to (or held by) the killed worker ran again, no others
-    assert rerun and rerun <= set(lost), (rerun, lost)
+    assert rerun and rerun <= lost, (rerun, lost)
     client.wait_for_workers(2, timeout=60)
 
 
