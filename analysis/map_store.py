@@ -277,7 +277,7 @@ class MapStore:
         ig.create_array("checksum", shape=(grid.n_blocks, len(fp["measures"])),
                         chunks=(1, len(fp["measures"])), dtype="uint64", fill_value=0,
                         compressors=comp, attributes={"measures": list(fp["measures"])})
-        g.attrs.update(dataset_attrs(fp, 0, backend))
+        g.update_attributes(dataset_attrs(fp, 0, backend))   # one metadata write
         _consolidate(path)
         return cls(path, zarr.open_group(store=path, mode="r+"), fp)
 
@@ -400,7 +400,7 @@ class MapStore:
 
     def finish(self, n_blocks_done: int, backend: str | None) -> None:
         """Update the attributes (counts, backend) and re-consolidate the metadata."""
-        self.group.attrs.update(dataset_attrs(self.fp, n_blocks_done, backend))
+        self.group.update_attributes(dataset_attrs(self.fp, n_blocks_done, backend))
         _consolidate(self.path)
 
 

@@ -64,9 +64,8 @@ Measures (definitions)
 ``zero_one``
     K of the 0-1 test (:func:`analysis.zero_one.zero_one_test`, correlation method, ``n_c``
     frequencies from ``seed``) on the stroboscopic series x(kT) of the averaged periods (needs
-    ``periods >= 50``). Computed by a batched kernel that reproduces ``zero_one_test`` to
-    ~1e-15 (the same cumulative sums and mean square displacements, in the same order; only the
-    final correlation sums are ordered differently).
+    ``periods >= 50``), all points of a block in one call of
+    :func:`analysis.zero_one.zero_one_batch` (the same implementation as ``zero_one_test``).
 ``well_occupancy``
     Fraction of the stroboscopic samples with x > 0 (in the right well's half-plane): 1 or 0 for
     an orbit that stays in one well, near 1/2 for cross-well chaos.
@@ -98,16 +97,13 @@ lambda, a closure) is refused, since two of them cannot be told apart.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import json
-import math
 import os
 import warnings
 from collections.abc import Mapping
 
 import numpy as np
-from numba import njit, prange
 
 from dwo_env.dynamics import power_mode
 from dwo_env.params import FIELDS, OscillatorParams
@@ -117,12 +113,12 @@ from .map_plot import plot_map
 from .map_store import (STORE_VERSION, BlockGrid, MapStore, StoreDamageError, build_dataset, canon,
                         load_map, params_of)
 from .runner import connect, run_tasks
+from .zero_one import zero_one_batch
 
 __all__ = [
     "chaos_map",
     "load_map",
     "plot_map",
-    "zero_one_batch",
     "params_of",
     "policy_identity",
     "StoreDamageError",
@@ -147,93 +143,6 @@ DEFAULT_MEASURES = ("lyapunov", "zero_one", "melnikov_ratio", "well_occupancy")
 DEFAULT_BLOCK_SIZE = 512
 _NEEDS_LYAP = {"lyapunov", "lyapunov_stderr"}
 _NEEDS_STROBE = {"zero_one", "well_occupancy"}
-
-
-# =========================================================================== 0-1 test, batched
-def _make_msd(par):
-    def kernel(sx, cosT, sinT, ncut, out):
-        # sx (N, L) series; cosT, sinT (N, nc) = cos, sin(c_k*j), j = 1..N; out (L, nc, ncut).
-        # Per lane: p_c, q_c cumulative sums and M_c(n), c innermost (vectorised, each c its own
-        # sequential sum: the order of zero_one_test's cumsum and msd_kernel).
-        _par = par  # noqa: F841 (cache key: serial and parallel compile apart)
-        N, L = sx.shape
-        nc = cosT.shape[1]
-        for i in prange(L):
-            pr = np.empty((N, nc))
-            qr = np.empty((N, nc))
-            ap = np.zeros(nc)
-            aq = np.zeros(nc)
-            for j in range(N):
-                f = sx[j, i]
-                for k in range(nc):
-                    ap[k] += f * cosT[j, k]
-                    aq[k] += f * sinT[j, k]
-                    pr[j, k] = ap[k]
-                    qr[j, k] = aq[k]
-            acc = np.empty(nc)
-            for n in range(1, ncut + 1):
-                for k in range(nc):
-                    acc[k] = 0.0
-                for j in range(N - n):
-                    for k in range(nc):
-                        dp = pr[j + n, k] - pr[j, k]
-                        dq = qr[j + n, k] - qr[j, k]
-                        acc[k] += dp * dp + dq * dq
-                for k in range(nc):
-                    out[i, k, n - 1] = acc[k] / (N - n)
-    return kernel
-
-
-@functools.lru_cache(maxsize=None)
-def _msd_kernel(parallel: bool):
-    par = bool(parallel)
-    return njit(cache=True, parallel=par)(_make_msd(par))
-
-
-def zero_one_batch(series: np.ndarray, *, n_c: int = 100, seed: int | None = 0, tol: float = 1e-9,
-                   parallel: bool = False) -> np.ndarray:
-    """K of the 0-1 test for every column of ``series`` (N, L): ``zero_one_test`` batched.
-
-    The same c draws, cumulative sums and mean square displacements as
-    :func:`analysis.zero_one.zero_one_test` (``c_range = (pi/5, 4*pi/5)``, ``n_cut = N//10``),
-    so K agrees with it to rounding (~1e-15). A column with a non-finite value gives NaN; a
-    column whose spread is below ``tol`` (relative) gives 0, as ``zero_one_test``.
-    """
-    series = np.ascontiguousarray(series, dtype=np.float64)
-    N, L = series.shape
-    ncut = N // 10
-    c = np.random.default_rng(seed).uniform(math.pi / 5, 4 * math.pi / 5, n_c)
-    j = np.arange(1, N + 1, dtype=np.float64)
-    arg = np.outer(c, j)                       # as zero_one_test: same cos/sin values
-    cosT = np.ascontiguousarray(np.cos(arg).T)
-    sinT = np.ascontiguousarray(np.sin(arg).T)
-    out = np.full(L, np.nan)
-    rows = np.ascontiguousarray(series.T)      # (L, N): per-lane reductions as on a 1-D series
-    finite = np.all(np.isfinite(rows), axis=1)
-    if not np.any(finite):
-        return out
-    rows = rows[finite]
-    scale = np.maximum(1.0, np.mean(np.abs(rows), axis=1))
-    const = np.std(rows, axis=1) <= tol * scale
-    live = ~const
-    K_ = np.zeros(rows.shape[0])
-    if np.any(live):
-        sub = np.ascontiguousarray(rows[live].T)
-        M = np.empty((sub.shape[1], n_c, ncut))
-        _msd_kernel(bool(parallel))(sub, cosT, sinT, ncut, M)
-        n = np.arange(1, ncut + 1, dtype=np.float64)
-        mean2 = np.mean(rows[live], axis=1) ** 2
-        osc = (1.0 - np.cos(np.outer(c, n)))
-        den_c = (1.0 - np.cos(c))[:, None]
-        D = M - (mean2[:, None, None] * osc[None]) / den_c[None]
-        xi = n - n.mean()
-        Dc = D - D.mean(axis=2, keepdims=True)
-        den = np.sqrt(np.sum(xi * xi) * np.sum(Dc * Dc, axis=2))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            kc = np.where(den > 0, (Dc @ xi) / den, 0.0)
-        K_[live] = np.median(kc, axis=1)
-    out[finite] = K_
-    return out
 
 
 # =========================================================================== policy identity

@@ -32,20 +32,106 @@ G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145 (impleme
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
+from numba import njit, prange
 
 from dwo_env.params import OscillatorParams
 
 from . import _kernels as K
 from .poincare import poincare_section
 
-__all__ = ["zero_one_test", "zero_one_section"]
+__all__ = ["zero_one_test", "zero_one_batch", "zero_one_section"]
+
+_C_RANGE = (math.pi / 5, 4 * math.pi / 5)
+
+
+def _make_msd(par):
+    def kernel(sx, cosT, sinT, ncut, out):
+        # sx (N, L) series; cosT, sinT (N, nc) = cos, sin(c_k*j), j = 1..N; out (L, nc, ncut).
+        # Per column: the p_c, q_c cumulative sums (each c its own sequential sum, c innermost:
+        # vectorised) and M_c(n) = mean over j of |(p, q)_c(j + n) - (p, q)_c(j)|^2.
+        _par = par  # noqa: F841 (cache key: serial and parallel compile apart)
+        N, L = sx.shape
+        nc = cosT.shape[1]
+        for i in prange(L):
+            pr = np.empty((N, nc))
+            qr = np.empty((N, nc))
+            ap = np.zeros(nc)
+            aq = np.zeros(nc)
+            for j in range(N):
+                f = sx[j, i]
+                for k in range(nc):
+                    ap[k] += f * cosT[j, k]
+                    aq[k] += f * sinT[j, k]
+                    pr[j, k] = ap[k]
+                    qr[j, k] = aq[k]
+            acc = np.empty(nc)
+            for n in range(1, ncut + 1):
+                for k in range(nc):
+                    acc[k] = 0.0
+                for j in range(N - n):
+                    for k in range(nc):
+                        dp = pr[j + n, k] - pr[j, k]
+                        dq = qr[j + n, k] - qr[j, k]
+                        acc[k] += dp * dp + dq * dq
+                for k in range(nc):
+                    out[i, k, n - 1] = acc[k] / (N - n)
+    return kernel
+
+
+@functools.lru_cache(maxsize=None)
+def _msd_kernel(parallel: bool):
+    par = bool(parallel)
+    return njit(cache=True, parallel=par)(_make_msd(par))
+
+
+def _check_settings(N, n_c, n_cut, c_range):
+    if N < 50:
+        raise ValueError(f"the series has {N} samples: the 0-1 test needs N >= 50 (better >= 1000)")
+    n_c = K.check_int("n_c", n_c, 1)
+    n_cut = N // 10 if n_cut is None else K.check_int("n_cut", n_cut, 3)
+    if n_cut >= N // 2:
+        raise ValueError(f"n_cut={n_cut} is out of range: allowed 3 <= n_cut < N/2 = {N // 2}")
+    lo, hi = (K.check_float("c_range", c) for c in c_range)
+    if not 0.0 < lo < hi < math.pi:
+        raise ValueError(f"c_range={c_range!r} is out of range: allowed 0 < low < high < pi")
+    return n_c, n_cut, lo, hi
+
+
+def _kc(rows, c, n_cut, tol, parallel):
+    """K_c (L, n_c) of the finite series ``rows`` (L, N); constant rows give zeros."""
+    L, N = rows.shape
+    n_c = c.size
+    kc = np.zeros((L, n_c))
+    scale = np.maximum(1.0, np.mean(np.abs(rows), axis=1))
+    live = ~(np.std(rows, axis=1) <= tol * scale)
+    if not np.any(live):
+        return kc
+    j = np.arange(1, N + 1, dtype=np.float64)
+    arg = np.outer(c, j)
+    cosT = np.ascontiguousarray(np.cos(arg).T)
+    sinT = np.ascontiguousarray(np.sin(arg).T)
+    sub = np.ascontiguousarray(rows[live].T)
+    M = np.empty((sub.shape[1], n_c, n_cut))
+    _msd_kernel(bool(parallel))(sub, cosT, sinT, n_cut, M)
+    n = np.arange(1, n_cut + 1, dtype=np.float64)
+    mean2 = np.mean(rows[live], axis=1) ** 2
+    osc = 1.0 - np.cos(np.outer(c, n))
+    den_c = (1.0 - np.cos(c))[:, None]
+    D = M - (mean2[:, None, None] * osc[None]) / den_c[None]
+    xi = n - n.mean()
+    Dc = D - D.mean(axis=2, keepdims=True)
+    den = np.sqrt(np.sum(xi * xi) * np.sum(Dc * Dc, axis=2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        kc[live] = np.where(den > 0, (Dc @ xi) / den, 0.0)
+    return kc
 
 
 def zero_one_test(phi, *, n_c: int = 100, n_cut: int | None = None,
-                  c_range: tuple[float, float] = (math.pi / 5, 4 * math.pi / 5),
+                  c_range: tuple[float, float] = _C_RANGE,
                   seed: int | None = 0, tol: float = 1e-9, return_kc: bool = False):
     """K of the 0-1 test (correlation method) for the series ``phi``.
 
@@ -82,34 +168,43 @@ def zero_one_test(phi, *, n_c: int = 100, n_cut: int | None = None,
         raise ValueError(f"phi has {N} samples: the 0-1 test needs N >= 50 (better >= 1000)")
     if not np.all(np.isfinite(phi)):
         raise ValueError("phi must be finite")
-    n_c = K.check_int("n_c", n_c, 1)
-    n_cut = N // 10 if n_cut is None else K.check_int("n_cut", n_cut, 3)
-    if n_cut >= N // 2:
-        raise ValueError(f"n_cut={n_cut} is out of range: allowed 3 <= n_cut < N/2 = {N // 2}")
-    lo, hi = (K.check_float("c_range", c) for c in c_range)
-    if not 0.0 < lo < hi < math.pi:
-        raise ValueError(f"c_range={c_range!r} is out of range: allowed 0 < low < high < pi")
+    n_c, n_cut, lo, hi = _check_settings(N, n_c, n_cut, c_range)
     c = np.random.default_rng(seed).uniform(lo, hi, n_c)
-    scale = max(1.0, float(np.mean(np.abs(phi))))
-    if float(np.std(phi)) <= tol * scale:
-        kc = np.zeros(n_c)
-        return (0.0, c, kc) if return_kc else 0.0
-    j = np.arange(1, N + 1, dtype=np.float64)
-    arg = np.outer(c, j)
-    pr = np.ascontiguousarray(np.cumsum(phi * np.cos(arg), axis=1))
-    qr = np.ascontiguousarray(np.cumsum(phi * np.sin(arg), axis=1))
-    M = np.empty((n_c, n_cut))
-    K.msd_kernel(pr, qr, n_cut, M)
-    n = np.arange(1, n_cut + 1, dtype=np.float64)
-    mean2 = float(np.mean(phi)) ** 2
-    D = M - mean2 * (1.0 - np.cos(np.outer(c, n))) / (1.0 - np.cos(c))[:, None]
-    xi = n - n.mean()
-    Dc = D - D.mean(axis=1, keepdims=True)
-    den = np.sqrt(np.sum(xi * xi) * np.sum(Dc * Dc, axis=1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        kc = np.where(den > 0, (Dc @ xi) / den, 0.0)
+    kc = _kc(phi[None, :], c, n_cut, tol, False)[0]
     kval = float(np.median(kc))
     return (kval, c, kc) if return_kc else kval
+
+
+def zero_one_batch(series, *, n_c: int = 100, n_cut: int | None = None,
+                   c_range: tuple[float, float] = _C_RANGE, seed: int | None = 0,
+                   tol: float = 1e-9, parallel: bool = False) -> np.ndarray:
+    """K of the 0-1 test for every column of ``series`` (N, L): :func:`zero_one_test` batched.
+
+    The same c draws, sums and arithmetic as :func:`zero_one_test` (one implementation: the
+    single test is the batch of one column), so each K equals ``zero_one_test`` of its column.
+    A column with a non-finite value gives NaN (``zero_one_test`` refuses it); a column whose
+    spread is below ``tol`` (relative) gives 0. ``parallel``: numba ``prange`` over columns.
+
+    Raises
+    ------
+    ValueError
+        ``series`` not 2-D, fewer than 50 rows (samples), or settings out of range.
+    """
+    try:
+        series = np.asarray(series, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError("series must be an array of numbers") from None
+    if series.ndim != 2:
+        raise ValueError(f"series must be 2-D (samples, series), got shape {series.shape}")
+    N, L = series.shape
+    n_c, n_cut, lo, hi = _check_settings(N, n_c, n_cut, c_range)
+    c = np.random.default_rng(seed).uniform(lo, hi, n_c)
+    out = np.full(L, np.nan)
+    rows = np.ascontiguousarray(series.T)      # (L, N): per-column reductions as on a 1-D series
+    finite = np.all(np.isfinite(rows), axis=1)
+    if np.any(finite):
+        out[finite] = np.median(_kc(rows[finite], c, n_cut, tol, parallel), axis=1)
+    return out
 
 
 def zero_one_section(params: OscillatorParams, x0: float, v0: float, transient_periods: int,

@@ -37,7 +37,8 @@ import numpy as np
 from dwo_env import OscillatorParams
 
 from analysis import _kernels as K
-from analysis.sweep import DEFAULT_MEASURES, MapSpec, chaos_map, zero_one_batch
+from analysis.sweep import DEFAULT_MEASURES, MapSpec, chaos_map
+from analysis.zero_one import zero_one_batch
 
 P = OscillatorParams(alpha=0.1, p=0.5, q=2.5, delta=-2.0, gamma=2.5, omega=1.1)
 TR, PER, SPP = 20, 80, 200

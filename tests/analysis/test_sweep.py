@@ -21,8 +21,8 @@ from analysis.bifurcation import bifurcation_diagram
 from analysis.lyapunov import max_lyapunov
 from analysis.map_plot import plot_map
 from analysis.map_store import load_map
-from analysis.sweep import chaos_map, zero_one_batch
-from analysis.zero_one import zero_one_test
+from analysis.sweep import chaos_map
+from analysis.zero_one import zero_one_batch, zero_one_test
 
 distributed = pytest.importorskip("distributed")
 pytest.importorskip("xarray")
@@ -97,10 +97,18 @@ def test_zero_one_batch_equals_zero_one_test():
                               np.cos(2.1 * t) + 0.01 * rng.random(400)])
     k = zero_one_batch(series)
     ref = [zero_one_test(series[:, i]) for i in range(series.shape[1])]
-    np.testing.assert_allclose(k, ref, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(k, ref)        # one implementation: the test is a batch of 1
+    assert k[0] > 0.9 and abs(k[1]) < 0.2 and k[2] == 0.0
+    np.testing.assert_array_equal(zero_one_batch(series, n_c=20, n_cut=30, seed=4),
+                                  [zero_one_test(series[:, i], n_c=20, n_cut=30, seed=4)
+                                   for i in range(4)])
     bad = series.copy()
     bad[5, 1] = np.nan
     assert np.isnan(zero_one_batch(bad)[1]) and zero_one_batch(bad)[2] == 0.0
+    with pytest.raises(ValueError, match="10 samples.*N >= 50"):   # as zero_one_test refuses
+        zero_one_batch(series[:10])
+    with pytest.raises(ValueError, match="2-D"):
+        zero_one_batch(series[:, 0])
 
 
 def test_p_q_map_with_gamma_equals_q():
