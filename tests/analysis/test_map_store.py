@@ -145,6 +145,9 @@ def test_chunk_of_another_map_is_refused(fresh, tmp_path):
     shutil.copy(_chunk(other, "lyapunov", 1), _chunk(store, "lyapunov", 1))
     with pytest.raises(StoreDamageError, match=r"block 1 .*lyapunov checksum mismatch"):
         load_map(store)
+    again, computed, _ = _resume(store)
+    assert computed == [1]
+    _same(again, ds)
 
 
 def test_damaged_done_flag_or_checksum_means_recompute(fresh):
