@@ -187,6 +187,7 @@ def train_approach(*, timesteps: int = 1_000_000, seed: int = 0, out: str = "run
     run.mkdir(parents=True, exist_ok=True)
     model.set_logger(configure(str(run), ["csv"]))
     cfg = {"algo": "ppo", "seed": seed, "timesteps": int(timesteps), "env_kwargs": env_kwargs,
+           "log_std_init": log_std_init,
            "reward": {"effort_scale": effort_scale, "time_weight": time_weight},
            "hyperparams": {k: v for k, v in hp.items() if k != "env_kwargs"},
            "locks": lock_spec(locks)}
@@ -203,6 +204,67 @@ def build_agent(model, params: OscillatorParams, u_max: float, locks_spec: list[
     return OGYLock(model, locks_from_spec(params, u_max, locks_spec))
 
 
+def package(run: str | Path, name: str = "suppress_noninvasive", *, n: int = 32, periods: float = 500,
+            seed: int = 1000, history: str = "") -> dict:
+    """Ship the approach run ``run`` (from :func:`train_approach`) as ``agents/pretrained/{name}``:
+    the model zip, a model card ``{name}.md`` with its evaluation (``n`` starts, ``periods``,
+    ``seed``; the closed-loop Lyapunov diagnostic included) and the card ``{name}.json`` (kind
+    ``"ogy_lock"``: the locks' spec, the reward, the hyperparameters) through
+    :func:`agents.pretrained.write_card` (checksums and spaces)."""
+    import shutil
+
+    from stable_baselines3 import PPO
+
+    from . import pretrained
+    from .evaluate import evaluate, evaluation_kwargs, format_table
+
+    run = Path(run)
+    cfg = json.loads((run / "config.json").read_text())
+    env_kwargs = cfg["env_kwargs"]
+    P = OscillatorParams(mu=env_kwargs["mu"])
+    model = PPO.load(run / "model.zip", device="cpu")
+    agent = build_agent(model, P, env_kwargs["u_max"], cfg["locks"])
+    ekw = evaluation_kwargs(env_kwargs)
+    res = evaluate(agent, "suppress", env_kwargs=ekw, name=name, n=n, periods=periods, seed=seed)
+    d = pretrained._DIR
+    shutil.copy(run / "model.zip", d / f"{name}.zip")
+    m = res.metrics
+    r = cfg["reward"]
+    locks = cfg["locks"]
+    md = [f"# Pretrained `{name}` agent (PPO approach + OGY locks, task `suppress`)", "",
+          "A learned policy that brings the chaotic state near one of the unstable periodic orbits",
+          "(UPOs) of the stroboscopic map, and OGY locks (per-control-interval periodic LQR,",
+          "`agents.controllers.OGY`) that stabilise the orbit once the state is within the lock's",
+          "radius: the force then decays to zero (non-invasive). `agents.pretrained.load` returns",
+          "the `OGYLock` (SB3's `predict`); the PPO network alone is the zip.", "",
+          f"* Locks: {len(locks)} unstable orbits of period <= 2 at mu = {env_kwargs['mu']}, radius "
+          f"{locks[0]['radius']}, R = {locks[0]['R']:g} (the least unstable orbit first where "
+          "neighbourhoods overlap)",
+          f"* Training env: `{env_kwargs}` wrapped in `agents.noninvasive.LockedApproach`; reward per "
+          f"step `-(u^2 dt)/{r['effort_scale']:g} - {r['time_weight']:g} dt/T` while outside every "
+          "lock's neighbourhood",
+          f"* PPO, {cfg['timesteps']:,} steps, seed {cfg['seed']}, {cfg['wall_s']:.0f} s wall time on "
+          "the 2-core dev machine (torch single-threaded); hyperparameters "
+          f"`{cfg['hyperparams']}`",
+          f"* Retrain: `python -m agents.noninvasive --timesteps {cfg['timesteps']} --radius "
+          f"{locks[0]['radius']} --time-weight {r['time_weight']:g} --effort-scale "
+          f"{r['effort_scale']:g} --log-std-init {cfg.get('log_std_init', -4.5)} --out RUN`", "",
+          f"## Evaluation (unshaped task, {n} starts, {periods:g} periods, seed {seed})", "",
+          f"captured {m['captured']:.2f} [{m['captured_lo']:.2f}, {m['captured_hi']:.2f}], median time "
+          f"to capture {m['capture_time_median']:.1f} periods, median total effort "
+          f"{m['effort_median']:.3g}, median steady-state RMS force {m['u_rms_steady_median']:.2g}, "
+          f"regular {m['regular']:.2f}.", "", "```", format_table([res]), "```", ""]
+    if history:
+        md += ["## How it was obtained", "", history, ""]
+    (d / f"{name}.md").write_text("\n".join(md))
+    meta = {"algo": "ppo", "task": "suppress", "kind": "ogy_lock", "name": name,
+            "env_kwargs": env_kwargs, "locks": locks, "reward": r, "hyperparams": cfg["hyperparams"],
+            "n_timesteps": cfg["timesteps"], "seed": cfg["seed"], "wall_s": cfg["wall_s"],
+            "source_run": run.name, "history": history,
+            "evaluation": {"env_kwargs": ekw, "n": n, "periods": periods, "seed": seed, "metrics": m}}
+    return pretrained.write_card(name, meta, model)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--timesteps", type=int, default=1_000_000)
@@ -212,7 +274,13 @@ def main(argv=None):
     ap.add_argument("--effort-scale", type=float, default=DEFAULTS["effort_scale"])
     ap.add_argument("--radius", type=float, default=DEFAULTS["radius"])
     ap.add_argument("--log-std-init", type=float, default=-2.5)
+    ap.add_argument("--package", metavar="RUN", default=None,
+                    help="ship RUN as agents/pretrained/suppress_noninvasive instead of training")
     args = ap.parse_args(argv)
+    if args.package:
+        meta = package(args.package)
+        print(json.dumps(meta["evaluation"]["metrics"], indent=1, default=float))
+        return
     run = train_approach(timesteps=args.timesteps, seed=args.seed, out=args.out,
                          time_weight=args.time_weight, effort_scale=args.effort_scale,
                          radius=args.radius, log_std_init=args.log_std_init)

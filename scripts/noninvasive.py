@@ -15,7 +15,10 @@ OGY's settings come from ``agents/hyperparams/ogy.yml`` (``scripts/tune_ogy.py``
   periods);
 * 2000 periods (the long horizon), the same capture and effort columns.
 
-Writes ``table_500.md``, ``table_2000.md``, ``per_start_{500,2000}.npz`` (per-start arrays of every
+* the non-invasive agent at mu = 0.21 and 0.35 without retraining (its locks: the UPOs found
+  there).
+
+Writes ``table_500.md``, ``table_2000.md``, ``table_generalization.md``, ``per_start_{500,2000}.npz`` (per-start arrays of every
 policy), ``effort_vs_time.png`` (one point per start, one colour per policy) and
 ``long_horizon.png`` (x(t), u(t) of the first start of each policy over 2000 periods).
 """
@@ -145,16 +148,43 @@ def plot_long(results, path):
     fig.savefig(path, dpi=100)
 
 
+def generalization(mus, n, periods, seed):
+    """The shipped non-invasive agent's approach network at other mu without retraining; its locks
+    (and those of the OGY reference) are the UPOs found at that mu, same radius and R."""
+    from agents import pretrained
+    from agents.noninvasive import upo_locks
+
+    agent = pretrained.load("suppress_noninvasive")
+    r, R = agent.locks[0].radius, agent.locks[0].R
+    rows = []
+    for mu in mus:
+        P = OscillatorParams(mu=mu)
+        locks = upo_locks(P, KW["u_max"], radius=r, R=R)
+        for label, pol in ((f"agent suppress_noninvasive, mu={mu}", C.OGYLock(agent.policy, locks)),
+                           (f"OGY, all {len(locks)} UPOs of period <= 2, r={r}, mu={mu}", C.OGYLock(None, locks))):
+            rows.append(evaluate(pol, "suppress", env_kwargs=dict(KW, mu=mu), name=label, n=n,
+                                 periods=periods, seed=seed, lyapunov=False))
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="figures/noninvasive")
     ap.add_argument("--n", type=int, default=32)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--long", type=int, default=2000)
+    ap.add_argument("--only", choices=("compare", "generalize", "all"), default="all")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     P = OscillatorParams(**{k: v for k, v in KW.items() if k == "mu"})
+    if args.only in ("generalize", "all"):
+        res = generalization((0.21, 0.35), args.n, 500, args.seed)
+        tab = table(res, False)
+        print(f"\nwithout retraining, 500 periods, n = {args.n}, seed = {args.seed}\n{tab}")
+        (out / "table_generalization.md").write_text(tab + "\n")
+    if args.only == "generalize":
+        return
     pols = policies(P, KW["u_max"])
     for periods, lyap in ((500, True), (args.long, False)):
         res = run(pols, periods, args.n, args.seed, lyap)

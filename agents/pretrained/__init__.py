@@ -8,9 +8,11 @@
 Each ``{name}.zip`` (SB3) has a card ``{name}.json`` (algo, task, env_kwargs, training
 settings, evaluation, and the integrity record below) and a model card ``{name}.md``. Names:
 ``suppress``, ``jump`` (the single-point agents of the paper case), ``jump_sac``,
-``jump_sac_hold`` and ``suppress_dr`` (domain-randomized over mu, p, q; it observes them:
+``jump_sac_hold``, ``suppress_dr`` (domain-randomized over mu, p, q; it observes them:
 evaluate it at a point with ``agents.evaluate.evaluation_kwargs(env_kwargs("suppress_dr"),
-mu=..)``). :func:`available` lists them.
+mu=..)``) and ``suppress_noninvasive`` (a learned approach to the unstable periodic orbits with
+OGY locks on them, :mod:`agents.noninvasive`: :func:`load` returns the
+:class:`~agents.controllers.OGYLock`, which has SB3's ``predict``). :func:`available` lists them.
 
 Verification
 ------------
@@ -211,9 +213,10 @@ def load(name: str, directory: str | os.PathLike | None = None):
 
     Returns
     -------
-    stable_baselines3 BaseAlgorithm
+    stable_baselines3 BaseAlgorithm or agents.controllers.OGYLock
         The model, after its files matched the card's checksums, its spaces the card's spaces,
-        and its weights were found finite.
+        and its weights were found finite; for a card of kind ``"ogy_lock"``
+        (``suppress_noninvasive``) the model wrapped with the card's OGY locks.
 
     Raises
     ------
@@ -236,6 +239,16 @@ def load(name: str, directory: str | os.PathLike | None = None):
                               f"{cls.__name__} model ({type(exc).__name__}: {exc})") from exc
     _check_spaces(name, meta, model)
     _check_weights(name, model)
+    if meta.get("kind") == "ogy_lock":
+        # a learned approach with OGY locks on the UPOs (agents.noninvasive): the card holds the
+        # locks' orbits and gains' settings
+        from dwo_env.params import FIELDS, OscillatorParams
+
+        from ..noninvasive import build_agent
+
+        kw = meta["env_kwargs"]
+        params = OscillatorParams(**{k: kw[k] for k in FIELDS if k in kw})
+        return build_agent(model, params, float(kw.get("u_max", 0.1)), meta["locks"])
     return model
 
 
