@@ -38,10 +38,13 @@ from dwo_env.env import make_settings
 from .rollout import rollout
 
 __all__ = ["evaluate", "EvalResult", "format_table", "wilson_interval", "command_stats", "K_TOL",
-           "evaluation_kwargs"]
+           "evaluation_kwargs", "EVAL_SEED"]
 
 #: Relative spread below which a stroboscopic series is constant for the 0-1 test.
 K_TOL = 1e-6
+
+#: Default evaluation seed of :func:`evaluate`, ``dwo evaluate`` and the model cards.
+EVAL_SEED = 1000
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -56,13 +59,11 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def _mean_ci(a) -> tuple[float, float, float]:
-    a = np.asarray(a, dtype=float)
-    a = a[np.isfinite(a)]
-    if a.size == 0:
-        return (math.nan, math.nan, math.nan)
-    m = float(a.mean())
-    h = 1.96 * float(a.std(ddof=1)) / math.sqrt(a.size) if a.size > 1 else 0.0
-    return (m, m - h, m + h)
+    """``(mean, lo, hi)``: Student-t 95% interval (:func:`agents.stats.t_interval`); NaN bounds
+    for a column without spread (e.g. no saturation at any start)."""
+    from .stats import t_interval
+
+    return t_interval(a)
 
 
 @dataclass
@@ -137,7 +138,7 @@ def evaluation_kwargs(train_kwargs: dict, **point) -> dict:
 
 
 def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, name: str = "policy",
-             n: int = 32, periods: float = 500, transient: int = 100, seed: int = 0,
+             n: int = 32, periods: float = 500, transient: int = 100, seed: int = EVAL_SEED,
              within_periods: float = 5.0, lyapunov: bool = True, progress: bool = False,
              keep_traces: int = 2) -> EvalResult:
     """Evaluate ``policy`` (``a = policy(obs[n, d])`` or anything with SB3's ``predict``).
@@ -155,7 +156,8 @@ def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, 
     transient : int
         Periods excluded from the Lyapunov average and the 0-1 test.
     seed : int
-        Seeds the initial conditions (env i gets ``seed + i``) and the Lyapunov perturbations.
+        Seeds the initial conditions (env i gets ``seed + i``) and the Lyapunov perturbations;
+        :data:`EVAL_SEED` (1000) by default, as ``dwo evaluate`` and the model cards.
     within_periods : float
         jump: deadline for a command to be met.
     """
@@ -260,7 +262,10 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
 
 
 def format_table(results: list[EvalResult]) -> str:
-    """A plain-text comparison table (mean [95% CI])."""
+    """A plain-text comparison table: mean [95% CI] (Student t for means, Wilson for
+    proportions); a value without an interval when its column has no spread (NaN bounds)."""
+    from .stats import format_estimate
+
     if not results:
         return ""
     task = results[0].task
@@ -270,13 +275,8 @@ def format_table(results: list[EvalResult]) -> str:
     rows = []
     for r in results:
         m = r.metrics
-        row = [r.name]
-        for c in cols:
-            if c + "_lo" in m and math.isfinite(m.get(c + "_lo", math.nan)):
-                row.append(f"{m[c]:.4g} [{m[c + '_lo']:.3g}, {m[c + '_hi']:.3g}]")
-            else:
-                row.append(f"{m[c]:.4g}")
-        rows.append(row)
+        rows.append([r.name] + [format_estimate(m[c], m.get(c + "_lo", math.nan), m.get(c + "_hi", math.nan))
+                                for c in cols])
     w = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
     lines = ["  ".join(h.ljust(k) for h, k in zip(head, w)), "  ".join("-" * k for k in w)]
     lines += ["  ".join(str(c).ljust(k) for c, k in zip(row, w)) for row in rows]

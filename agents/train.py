@@ -7,13 +7,16 @@ Hyperparameters come from ``agents/hyperparams/{algo}.yml`` (rl-zoo3 style, keye
 ``DoubleWell-v0`` for suppress, ``DoubleWell-v0-jump`` for jump, each with ``env_kwargs``). Every
 run folder holds ``config.yml`` (hyperparameters and env_kwargs as used), ``command.txt``,
 ``args.json`` (seed, ...), ``versions.json``, ``progress.csv`` (SB3's logger: the learning curve),
-optionally TensorBoard logs, and ``model.zip``. A run is reproducible from its config and seed
-(same machine and versions; single-threaded torch).
+optionally TensorBoard logs (``tb/``), and ``model.zip``; with periodic evaluation
+``evaluations.csv``, ``best_model.zip`` and ``best.json``; with checkpoints
+``checkpoints/model_{steps}_steps.zip`` (``resume`` continues from the latest). A run is
+reproducible from its config and seed (same machine and versions; single-threaded torch).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import time
@@ -24,7 +27,9 @@ import numpy as np
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 ALGOS = ("ppo", "sac", "td3")
 
-__all__ = ["load_hyperparams", "train", "make_model", "widen_inputs", "algo_class", "ALGOS"]
+__all__ = ["load_hyperparams", "train", "make_model", "widen_inputs", "algo_class", "ALGOS",
+           "make_eval_callback", "make_checkpoint_callback", "latest_checkpoint", "learning_curve",
+           "TASK_METRIC", "parse_seeds"]
 
 
 def algo_class(algo: str):
@@ -89,11 +94,158 @@ def _versions() -> dict:
             "torch": torch.__version__, "dwo_env": dwo_env.__version__}
 
 
+#: The metric by which :func:`make_eval_callback` keeps the best model (higher is better; ties are
+#: broken by the mean return): the fraction of regular starts (suppress), of commands met (jump).
+TASK_METRIC = {"suppress": "regular", "jump": "met"}
+
+
+def make_eval_callback(run, task: str, env_kwargs: dict, eval_freq: int, *, n: int = 8,
+                       periods: float = 200, transient: int = 100, seed: int | None = None,
+                       lyapunov: bool = True):
+    """An SB3 callback evaluating the model every ``eval_freq`` steps (EvalCallback-style, with
+    the project's own evaluation).
+
+    Every ``eval_freq`` environment steps the model is evaluated (deterministic actions) with
+    :func:`agents.evaluate.evaluate` on the unshaped task at fixed parameters
+    (:func:`agents.evaluate.evaluation_kwargs` of the training env kwargs); the metrics are
+    logged as ``eval/*`` (``progress.csv``, TensorBoard) and appended to ``evaluations.csv``, and
+    the model is saved as ``best_model.zip`` when it beats the best so far by
+    :data:`TASK_METRIC` (ties broken by the return; ``best.json`` records which).
+
+    Parameters
+    ----------
+    run : path
+        The run folder (``evaluations.csv``, ``best_model.zip``, ``best.json``); an existing
+        ``best.json`` (a resumed run) sets the score to beat.
+    task : {"suppress", "jump"}
+    env_kwargs : dict
+        The training env kwargs; evaluated through ``evaluation_kwargs``.
+    eval_freq : int
+        Environment steps between evaluations (> 0).
+    n, periods, transient, seed, lyapunov
+        :func:`agents.evaluate.evaluate`'s arguments (seed: :data:`agents.evaluate.EVAL_SEED`).
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from .evaluate import EVAL_SEED, evaluate, evaluation_kwargs
+
+    if int(eval_freq) <= 0:
+        raise ValueError(f"eval_freq={eval_freq}: allowed > 0")
+    run = Path(run)
+    ekw = {k: v for k, v in evaluation_kwargs(env_kwargs).items() if k != "task"}
+    metric = TASK_METRIC[task]
+
+    class _Eval(BaseCallback):
+        def __init__(self):
+            super().__init__(verbose=0)
+            self.next_eval = None
+            self.best = None
+            best = run / "best.json"
+            if best.exists():
+                b = json.loads(best.read_text())
+                self.best = (b["metric_value"], b["return"])
+
+        def _on_training_start(self):
+            self.next_eval = (self.num_timesteps // int(eval_freq) + 1) * int(eval_freq)
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                while self.next_eval <= self.num_timesteps:
+                    self.next_eval += int(eval_freq)
+                self.evaluate_now()
+            return True
+
+        def evaluate_now(self):
+            res = evaluate(self.model, task, env_kwargs=ekw, n=n, periods=periods, transient=transient,
+                           seed=EVAL_SEED if seed is None else seed, lyapunov=lyapunov, keep_traces=0)
+            m = res.metrics
+            for key in ("return", "u_rms", "in_target", metric):
+                self.logger.record(f"eval/{key}", float(m[key]))
+            score = tuple(float(v) if math.isfinite(v) else -math.inf for v in (m[metric], m["return"]))
+            is_best = self.best is None or score > self.best
+            if is_best:
+                self.best = score
+                self.model.save(run / "best_model.zip")
+                (run / "best.json").write_text(json.dumps(
+                    {"timesteps": int(self.num_timesteps), "metric": metric, "metric_value": score[0],
+                     "return": score[1], "n": n, "periods": periods}, indent=2))
+            path = run / "evaluations.csv"
+            new = not path.exists()
+            with open(path, "a") as f:
+                if new:
+                    f.write(f"timesteps,{metric},return,u_rms,in_target,best\n")
+                f.write(f"{self.num_timesteps},{m[metric]:.6g},{m['return']:.6g},{m['u_rms']:.6g},"
+                        f"{m['in_target']:.6g},{int(is_best)}\n")
+
+    return _Eval()
+
+
+def make_checkpoint_callback(run, checkpoint_freq: int):
+    """An SB3 callback saving ``checkpoints/model_{steps}_steps.zip`` every ``checkpoint_freq``
+    environment steps and at the end of training (off-policy algorithms: also the replay buffer,
+    ``checkpoints/replay_buffer.pkl``, the latest only), for :func:`train`'s ``resume``."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    if int(checkpoint_freq) <= 0:
+        raise ValueError(f"checkpoint_freq={checkpoint_freq}: allowed > 0")
+    folder = Path(run) / "checkpoints"
+
+    class _Checkpoint(BaseCallback):
+        def _on_training_start(self):
+            folder.mkdir(parents=True, exist_ok=True)
+            self.next_save = (self.num_timesteps // int(checkpoint_freq) + 1) * int(checkpoint_freq)
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_save:
+                self.save()
+                while self.next_save <= self.num_timesteps:
+                    self.next_save += int(checkpoint_freq)
+            return True
+
+        def _on_training_end(self):
+            self.save()
+
+        def save(self):
+            self.model.save(folder / f"model_{self.num_timesteps}_steps.zip")
+            if hasattr(self.model, "replay_buffer") and self.model.replay_buffer is not None:
+                self.model.save_replay_buffer(folder / "replay_buffer.pkl")
+
+    return _Checkpoint()
+
+
+def latest_checkpoint(run) -> tuple[Path, int] | None:
+    """``(path, steps)`` of the run's checkpoint with the most steps, or None."""
+    best = None
+    for p in (Path(run) / "checkpoints").glob("model_*_steps.zip"):
+        try:
+            steps = int(p.name[len("model_"):-len("_steps.zip")])
+        except ValueError:
+            continue
+        if best is None or steps > best[1]:
+            best = (p, steps)
+    return best
+
+
+def _make_logger(run: Path, tensorboard: bool):
+    from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
+
+    formats = [CSVOutputFormat(str(run / "progress.csv"))]
+    if tensorboard:
+        try:
+            formats.append(make_output_format("tensorboard", str(run / "tb")))
+        except (ImportError, AssertionError) as exc:  # SB3 asserts that tensorboard is importable
+            raise ImportError("tensorboard=True needs the tensorboard package: "
+                              "pip install -e .[agents] (or pip install tensorboard)") from exc
+    return Logger(str(run), formats)
+
+
 def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps: int | None = None,
           env_kwargs: dict | None = None, hyperparams: dict | None = None, out: str = "runs",
           name: str | None = None, tensorboard: bool = False, progress_bar: bool = True,
           torch_threads: int = 1, command: str | None = None, callback=None,
-          init_model: str | os.PathLike | None = None) -> Path:
+          init_model: str | os.PathLike | None = None, config: dict | None = None,
+          eval_freq: int = 0, eval_n: int = 8, eval_periods: float = 200, eval_transient: int = 100,
+          checkpoint_freq: int = 0, resume: str | os.PathLike | None = None) -> Path:
     """Train one agent; returns its run folder (see the module docstring for its contents).
 
     Parameters
@@ -103,11 +255,14 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
     seed : int
         Seeds SB3 (torch, numpy) and the envs (env i gets ``seed + i``).
     timesteps : int, optional
-        Overrides the config's ``n_timesteps``.
+        Overrides the config's ``n_timesteps`` (with ``resume``: the new total).
     env_kwargs : dict, optional
         Updates the config's ``env_kwargs`` (DoubleWell-v0 arguments).
     hyperparams : dict, optional
         Updates the config (e.g. ``{"learning_rate": 1e-4}``).
+    config : dict, optional
+        The complete hyperparameter dict (``env_kwargs`` included), used instead of
+        ``agents/hyperparams/{algo}.yml`` (a model card's, for ``dwo reproduce``).
     callback : SB3 callback, optional
         Passed to ``model.learn``.
     init_model : path, optional
@@ -115,49 +270,113 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
         weights or ``u_max``); recorded in the config. A model with fewer observation columns
         (no ``observe_params``) is widened by :func:`widen_inputs` (zero weights on the new
         columns: the same policy to start with).
+    eval_freq : int
+        > 0: evaluate every ``eval_freq`` steps with :func:`agents.evaluate.evaluate` (``eval_n``
+        starts, ``eval_periods`` periods, ``eval_transient``) and keep ``best_model.zip`` by
+        :data:`TASK_METRIC` (:func:`make_eval_callback`). 0: no periodic evaluation.
+    checkpoint_freq : int
+        > 0: save ``checkpoints/model_{steps}_steps.zip`` every ``checkpoint_freq`` steps and at
+        the end (:func:`make_checkpoint_callback`). 0: no checkpoints.
+    resume : path, optional
+        A run folder to continue from its latest checkpoint: its config, seed and callbacks'
+        state (best score) are reused and training runs on to ``timesteps`` (or the config's
+        ``n_timesteps``) in total; the step count continues from the checkpoint's. The earlier
+        ``progress.csv`` is kept as ``progress.part{k}.csv`` (:func:`learning_curve` joins them).
+        Not bitwise identical to an uninterrupted run: the envs restart from fresh initial
+        conditions (seeded ``seed + steps``) and the torch RNG is reseeded likewise.
     torch_threads : int
         ``torch.set_num_threads``; 1 by default (default threading made PPO ~20x slower on the
         shared 2-core machine).
     """
     import torch
-    from stable_baselines3.common.logger import configure
+    import yaml
     from stable_baselines3.common.vec_env import VecMonitor
 
     from dwo_env.vector_env import make_sb3_vec_env
 
     torch.set_num_threads(int(torch_threads))
-    hp = load_hyperparams(algo, task)
-    if hyperparams:
-        hp.update(hyperparams)
-    if env_kwargs:
-        hp["env_kwargs"].update(env_kwargs)
-    if timesteps is not None:
-        hp["n_timesteps"] = int(timesteps)
-    n_timesteps = int(float(hp["n_timesteps"]))
-    run = Path(out) / (name or f"{algo}_{task}_s{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
-    run.mkdir(parents=True, exist_ok=True)
-    venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed, **hp["env_kwargs"]))
-    model = make_model(algo, hp, venv, seed, str(run / "tb") if tensorboard else None)
-    if init_model is not None:
-        src = algo_class(algo).load(init_model, device="cpu")
-        if src.observation_space.shape == model.observation_space.shape:
-            model.set_parameters(src.get_parameters())
+    start = None
+    if resume is not None:
+        run = Path(resume)
+        if not (run / "config.yml").exists():
+            raise ValueError(f"resume={str(resume)!r}: not a run folder (no config.yml)")
+        start = latest_checkpoint(run)
+        if start is None:
+            raise ValueError(f"resume={str(resume)!r}: no checkpoints/model_*_steps.zip (train with "
+                             "checkpoint_freq > 0)")
+        cfg = yaml.safe_load((run / "config.yml").read_text())
+        algo, task = cfg.pop("algo"), cfg.pop("task")
+        hp = cfg
+        seed = int(json.loads((run / "args.json").read_text())["seed"])
+        if timesteps is not None:
+            hp["n_timesteps"] = int(timesteps)
+        if int(float(hp["n_timesteps"])) <= start[1]:
+            raise ValueError(f"resume: the latest checkpoint has {start[1]} steps, the target is "
+                             f"{int(float(hp['n_timesteps']))}; pass a larger timesteps")
+    else:
+        if config is not None:
+            hp = dict(config)
+            hp["env_kwargs"] = dict(hp.get("env_kwargs") or {})
+            hp["env_kwargs"].setdefault("task", task)
         else:
-            widen_inputs(src.policy, model.policy)
-        hp["init_model"] = str(init_model)
-    model.set_logger(configure(str(run), ["csv"] + (["tensorboard"] if tensorboard else [])))
-    import yaml
-
-    (run / "config.yml").write_text(yaml.safe_dump({"algo": algo, "task": task, **hp}, sort_keys=True))
-    (run / "command.txt").write_text(command or " ".join(sys.argv) + "\n")
-    (run / "versions.json").write_text(json.dumps(_versions(), indent=2))
+            hp = load_hyperparams(algo, task)
+        if hyperparams:
+            hp.update(hyperparams)
+        if env_kwargs:
+            hp["env_kwargs"].update(env_kwargs)
+        if timesteps is not None:
+            hp["n_timesteps"] = int(timesteps)
+        run = Path(out) / (name or f"{algo}_{task}_s{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
+        run.mkdir(parents=True, exist_ok=True)
+    n_timesteps = int(float(hp["n_timesteps"]))
+    done = start[1] if start else 0
+    venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed + done, **hp["env_kwargs"]))
+    if start:
+        model = algo_class(algo).load(start[0], env=venv, device="cpu")
+        model.set_random_seed(seed + done)
+        buf = run / "checkpoints" / "replay_buffer.pkl"
+        if hasattr(model, "replay_buffer") and buf.exists():
+            model.load_replay_buffer(buf)
+        k = len(list(run.glob("progress.part*.csv")))
+        if (run / "progress.csv").exists():
+            (run / "progress.csv").rename(run / f"progress.part{k}.csv")
+    else:
+        model = make_model(algo, hp, venv, seed)
+        if init_model is not None:
+            src = algo_class(algo).load(init_model, device="cpu")
+            if src.observation_space.shape == model.observation_space.shape:
+                model.set_parameters(src.get_parameters())
+            else:
+                widen_inputs(src.policy, model.policy)
+            hp["init_model"] = str(init_model)
+    model.set_logger(_make_logger(run, tensorboard))
+    if not start:
+        (run / "config.yml").write_text(yaml.safe_dump({"algo": algo, "task": task, **hp}, sort_keys=True))
+        (run / "command.txt").write_text((command or " ".join(sys.argv)) + "\n")
+        (run / "versions.json").write_text(json.dumps(_versions(), indent=2))
+        (run / "args.json").write_text(json.dumps({"algo": algo, "task": task, "seed": seed,
+                                                   "n_timesteps": n_timesteps}, indent=2))
+    else:
+        with open(run / "command.txt", "a") as f:
+            f.write((command or " ".join(sys.argv)) + f"  # resumed at {done} steps\n")
+    callbacks = [c for c in (callback,) if c is not None]
+    if eval_freq:
+        callbacks.append(make_eval_callback(run, task, hp["env_kwargs"], eval_freq, n=eval_n,
+                                            periods=eval_periods, transient=eval_transient))
+    if checkpoint_freq:
+        callbacks.append(make_checkpoint_callback(run, checkpoint_freq))
     t0 = time.perf_counter()
-    model.learn(n_timesteps, progress_bar=progress_bar, callback=callback)
+    model.learn(n_timesteps - done, progress_bar=progress_bar, callback=callbacks or None,
+                reset_num_timesteps=not start)
     wall = time.perf_counter() - t0
     model.save(run / "model.zip")
-    (run / "args.json").write_text(json.dumps({"algo": algo, "task": task, "seed": seed,
-                                               "n_timesteps": n_timesteps, "wall_s": wall,
-                                               "steps_per_s": n_timesteps / wall}, indent=2))
+    args = json.loads((run / "args.json").read_text()) if start else {}
+    wall_total = wall + float(args.get("wall_s", 0.0))
+    args.update({"algo": algo, "task": task, "seed": seed, "n_timesteps": int(model.num_timesteps),
+                 "wall_s": wall_total, "steps_per_s": (model.num_timesteps - done) / wall})
+    if start:
+        args.setdefault("resumed_from", []).append(done)
+    (run / "args.json").write_text(json.dumps(args, indent=2))
     venv.close()
     return run
 
@@ -194,13 +413,39 @@ def widen_inputs(src_policy, dst_policy) -> None:
 
 
 def learning_curve(run: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """``(timesteps, mean episode reward)`` from a run's ``progress.csv``."""
+    """``(timesteps, mean episode reward)`` from a run's ``progress.csv`` (a resumed run's
+    earlier parts ``progress.part{k}.csv`` first)."""
     import csv
 
+    run = Path(run)
+    parts = sorted(run.glob("progress.part*.csv"), key=lambda p: int(p.name[len("progress.part"):-4]))
     ts, rew = [], []
-    with open(Path(run) / "progress.csv") as f:
-        for row in csv.DictReader(f):
-            if row.get("rollout/ep_rew_mean"):
-                ts.append(float(row["time/total_timesteps"]))
-                rew.append(float(row["rollout/ep_rew_mean"]))
+    for path in parts + [run / "progress.csv"]:
+        with open(path) as f:
+            for row in csv.DictReader(f):
+                if row.get("rollout/ep_rew_mean"):
+                    ts.append(float(row["time/total_timesteps"]))
+                    rew.append(float(row["rollout/ep_rew_mean"]))
     return np.array(ts), np.array(rew)
+
+
+def parse_seeds(spec) -> list[int]:
+    """Seeds from ``"0-4"``, ``"0,2,5"``, ``"1-3,7"`` or an int (non-negative, no repeats)."""
+    if isinstance(spec, (int, np.integer)):
+        return [int(spec)]
+    seeds = []
+    for part in str(spec).split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                a, b = (int(x) for x in part.split("-", 1))
+                if b < a:
+                    raise ValueError
+                seeds += list(range(a, b + 1))
+            else:
+                seeds.append(int(part))
+        except ValueError:
+            raise ValueError(f"seeds={spec!r}: expected e.g. '0-4' or '0,2,5' (non-negative integers)") from None
+    if any(x < 0 for x in seeds) or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds={spec!r}: seeds must be non-negative and distinct")
+    return seeds

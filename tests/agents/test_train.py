@@ -104,3 +104,80 @@ def test_widen_inputs_refuses_sac():
     big = sb3.SAC("MlpPolicy", make_sb3_vec_env(1, seed=0, task="suppress", observe_params="mu"), **kw)
     with pytest.raises(ValueError, match="actor-critic"):
         widen_inputs(small.policy, big.policy)
+
+
+_TINY = dict(hyperparams={"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2},
+             env_kwargs={"max_periods": 5}, progress_bar=False)
+
+
+def test_periodic_evaluation_checkpoints_and_resume(tmp_path):
+    import csv
+
+    import stable_baselines3 as sb3
+
+    from agents.train import latest_checkpoint, learning_curve, train
+
+    run = train("ppo", "suppress", seed=2, timesteps=512, out=str(tmp_path), name="r", eval_freq=256,
+                eval_n=2, eval_periods=60, eval_transient=10, checkpoint_freq=256, **_TINY)
+    with open(run / "evaluations.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["timesteps"]) for r in rows] == [256, 512]
+    assert "regular" in rows[0] and rows[0]["best"] == "1"
+    best = json.loads((run / "best.json").read_text())
+    assert best["metric"] == "regular" and best["timesteps"] in (256, 512)
+    assert sb3.PPO.load(run / "best_model.zip", device="cpu").num_timesteps == best["timesteps"]
+    with open(run / "progress.csv") as f:
+        assert "eval/regular" in f.readline()
+    path, steps = latest_checkpoint(run)
+    assert steps == 512 and path.name == "model_512_steps.zip"
+    assert (run / "checkpoints" / "model_256_steps.zip").exists()
+    # resume from the latest checkpoint to 1024 steps in total: the step count carries on
+    run2 = train(resume=run, timesteps=1024, eval_freq=256, eval_n=2, eval_periods=60, eval_transient=10,
+                 checkpoint_freq=256, progress_bar=False)
+    assert run2 == run
+    model = sb3.PPO.load(run / "model.zip", device="cpu")
+    assert model.num_timesteps == 1024
+    assert model.n_steps == 64 and model.n_envs == 2  # the run's config, not the yml's
+    args = json.loads((run / "args.json").read_text())
+    assert args["n_timesteps"] == 1024 and args["seed"] == 2 and args["resumed_from"] == [512]
+    with open(run / "evaluations.csv") as f:
+        assert [int(r["timesteps"]) for r in csv.DictReader(f)] == [256, 512, 768, 1024]
+    assert latest_checkpoint(run)[1] == 1024
+    ts, _ = learning_curve(run)
+    assert ts[0] <= 256 and ts[-1] == 1024 and (np.diff(ts) > 0).all()  # both parts, in order
+    with pytest.raises(ValueError, match="latest checkpoint has 1024 steps"):
+        train(resume=run, timesteps=1024, progress_bar=False)
+
+
+def test_resume_needs_checkpoints(tmp_path):
+    from agents.train import train
+
+    run = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name="r", **_TINY)
+    with pytest.raises(ValueError, match="no checkpoints"):
+        train(resume=run, timesteps=256)
+    with pytest.raises(ValueError, match="not a run folder"):
+        train(resume=tmp_path / "nothing")
+
+
+def test_tensorboard_and_progress_bar(tmp_path):
+    pytest.importorskip("tensorboard")
+    pytest.importorskip("rich")
+    pytest.importorskip("tqdm")
+    from agents.train import train
+
+    kw = dict(_TINY, progress_bar=True)
+    run = train("ppo", "suppress", seed=0, timesteps=256, out=str(tmp_path), name="tb", tensorboard=True, **kw)
+    events = list((run / "tb").glob("events.out.tfevents.*"))
+    assert events and events[0].stat().st_size > 0
+
+
+def test_parse_seeds():
+    from agents.train import parse_seeds
+
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert parse_seeds("1-2,7") == [1, 2, 7]
+    assert parse_seeds(3) == [3]
+    with pytest.raises(ValueError, match="seeds='4-1'"):
+        parse_seeds("4-1")
+    with pytest.raises(ValueError, match="distinct"):
+        parse_seeds("1,1")
