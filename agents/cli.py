@@ -1,10 +1,21 @@
-"""``dwo``: train, evaluate, figures, bench.
+"""``dwo``: train, evaluate, reproduce, figures, bench.
 
     dwo train --algo ppo --task suppress --seed 0 [--timesteps 4e6] [--env-kwargs mu:0.24 ...]
+    dwo train --task suppress --seeds 0-4 --timesteps 1e6       # one run folder per seed
+    dwo train --resume runs/ppo_suppress_s0_...  [--timesteps 6e6]  # from its latest checkpoint
     dwo evaluate --task suppress --policy pretrained zero cancellation pyragas [--n 32] [--out DIR]
     dwo evaluate --task suppress --policy pretrained:suppress_dr pyragas --env-kwargs mu:0.35
+    dwo evaluate --task suppress --policy run:runs/my_run        # your own run folder
+    dwo evaluate --task suppress --policy "runs:runs/ppo_suppress_*/s*"   # across seeds: IQM
+    dwo reproduce suppress                                       # retrain a shipped agent, check its card
     dwo figures [--out figures]
     dwo bench
+
+Policies: pretrained (the task's shipped agent), pretrained:NAME (a shipped agent by name),
+run:DIR (a run folder of dwo train), runs:GLOB (several run folders, aggregated across seeds
+with the IQM, the mean and stratified-bootstrap 95% intervals), zero, cancellation, pyragas,
+pump, pump-coast, feedback; NAME+coast wraps a jump policy in the coasting hold.
+Evaluation seed: 1000 by default, here and in agents.evaluate.evaluate (the model cards' too).
 """
 
 from __future__ import annotations
@@ -29,29 +40,128 @@ def _kv(items) -> dict:
     return out
 
 
-def cmd_train(args):
-    from .train import train
+POLICY_NAMES = ("pretrained", "pretrained:NAME", "run:DIR", "runs:GLOB", "zero", "cancellation",
+                "pyragas", "pump", "pump-coast", "feedback", "NAME+coast")
 
+
+def _check_horizon(ap, periods, transient):
+    if transient < 0:
+        ap.error(f"--transient {transient}: allowed an integer >= 0")
+    if periods - transient < 50:
+        ap.error(f"--periods {periods:g} with --transient {transient}: the 0-1 test needs "
+                 f"periods - transient >= 50 stroboscopic samples (e.g. --transient {max(0, int(periods) - 50)}"
+                 f" or --periods {transient + 50})")
+
+
+def scores_of(res) -> dict:
+    """Per-start arrays of an EvalResult for aggregation across runs: every per-start metric
+    (``per_ic``), ``regular`` (suppress: 1 where lambda1 < 0 and K < 0.1) and, for jump, ``met``
+    (one value per run: the fraction of switch commands met)."""
+    import numpy as np
+
+    out = {k: np.asarray(v, dtype=float) for k, v in res.per_ic.items()
+           if np.ndim(v) == 1 and len(v) == res.n}
+    if res.task == "suppress" and "lambda1" in res.per_ic:
+        out["regular"] = ((res.per_ic["lambda1"] < 0) & (res.per_ic["K"] < 0.1)).astype(float)
+    if "met" in res.metrics:
+        out["met"] = np.array([res.metrics["met"]], dtype=float)
+    return out
+
+
+def _save_result(res, folder: Path, stem: str = "evaluation"):
+    from .evaluate import format_table
+    from .stats import save_scores
+
+    table = format_table([res])
+    (folder / f"{stem}.txt").write_text(table + "\n")
+    (folder / f"{stem}.json").write_text(json.dumps(res.row(), indent=2, default=float))
+    save_scores(folder / f"{stem}.npz", {k: v[None, :] for k, v in scores_of(res).items()}, runs=[res.name],
+                task=res.task, n=res.n, periods=res.periods)
+    return table
+
+
+def aggregate_results(results, label: str, out: Path | None = None, **meta) -> str:
+    """The across-runs table (IQM and mean with stratified-bootstrap intervals) of EvalResults of
+    the same task and starts; with ``out``, the per-run, per-start arrays go to
+    ``out/scores.npz`` and the table to ``out/aggregate.txt``."""
+    import numpy as np
+
+    from .stats import aggregate, format_aggregate, save_scores
+
+    per = [scores_of(r) for r in results]
+    keys = [k for k in per[0] if all(k in p for p in per)]
+    scores = {k: np.stack([p[k] for p in per]) for k in keys}
+    order = ["return", "u_rms", "u_peak", "saturation", "in_target", "K", "lambda1", "regular", "met"]
+    keys = [k for k in order if k in scores] + [k for k in scores if k not in order]
+    text = format_aggregate(aggregate(scores), label, metrics=keys)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        save_scores(out / "scores.npz", scores, runs=[r.name for r in results], task=results[0].task,
+                    n=results[0].n, periods=results[0].periods, **meta)
+        (out / "aggregate.txt").write_text(text + "\n")
+    return text
+
+
+def cmd_train(args):
+    from .evaluate import evaluate, evaluation_kwargs
+    from .train import algo_class, parse_seeds, train
+
+    if args.final_eval:
+        _check_horizon(args._parser, args.final_periods, args.transient)
+    if args.eval_freq:
+        _check_horizon(args._parser, args.eval_periods, args.transient)
     env_kwargs = _kv(args.env_kwargs)
     if args.shaping:
         env_kwargs["shaping"] = True
-    run = train(args.algo, args.task, args.seed, timesteps=int(float(args.timesteps)) if args.timesteps else None,
-                env_kwargs=env_kwargs, hyperparams=_kv(args.params), out=args.out,
-                tensorboard=args.tensorboard, progress_bar=not args.no_progress,
-                command="dwo " + " ".join(sys.argv[1:]))
-    print(f"run folder: {run}")
-    if args.evaluate:
-        from .evaluate import evaluate, evaluation_kwargs, format_table
-        from .train import algo_class, load_hyperparams
+    common = dict(timesteps=int(float(args.timesteps)) if args.timesteps else None,
+                  tensorboard=args.tensorboard, progress_bar=not args.no_progress,
+                  command="dwo " + " ".join(args._argv), eval_freq=int(float(args.eval_freq)),
+                  eval_n=args.eval_n, eval_periods=args.eval_periods, eval_transient=args.transient,
+                  checkpoint_freq=int(float(args.checkpoint_freq)))
+    if args.resume:
+        runs = [train(resume=args.resume, **common)]
+        group = None
+    else:
+        try:
+            seeds = parse_seeds(args.seeds) if args.seeds is not None else [args.seed]
+        except ValueError as exc:
+            args._parser.error(str(exc).replace("seeds=", "--seeds "))
+        base = dict(common, algo=args.algo, task=args.task, env_kwargs=env_kwargs,
+                    hyperparams=_kv(args.params))
+        if args.seeds is None:
+            group = None
+            configs = [dict(base, seed=args.seed, out=args.out)]
+        else:
+            import time
 
-        hp = load_hyperparams(args.algo, args.task)
-        hp["env_kwargs"].update(env_kwargs)
-        model = algo_class(args.algo).load(run / "model.zip", device="cpu")
-        res = evaluate(model, args.task, env_kwargs=evaluation_kwargs(hp["env_kwargs"]), name=run.name)
-        table = format_table([res])
-        print(table)
-        (run / "evaluation.txt").write_text(table + "\n")
-        (run / "evaluation.json").write_text(json.dumps(res.row(), indent=2, default=float))
+            group = Path(args.out) / f"{args.algo}_{args.task}_seeds_{time.strftime('%Y%m%d-%H%M%S')}"
+            configs = [dict(base, seed=s, out=str(group), name=f"s{s}") for s in seeds]
+        if args.dask:
+            from .distributed import train_many
+
+            runs = train_many(configs, client=args.dask)
+        else:
+            runs = [train(**c) for c in configs]
+    results = []
+    for run in runs:
+        print(f"run folder: {run}")
+        if not args.final_eval:
+            continue
+        import yaml
+
+        cfg = yaml.safe_load((Path(run) / "config.yml").read_text())
+        ekw = {k: v for k, v in evaluation_kwargs(cfg["env_kwargs"]).items() if k != "task"}
+        model = algo_class(cfg["algo"]).load(Path(run) / "model.zip", device="cpu")
+        res = evaluate(model, cfg["task"], env_kwargs=ekw, name=Path(run).name, n=args.final_n,
+                       periods=args.final_periods, transient=args.transient, seed=args.eval_seed)
+        print(f"final evaluation ({args.final_n} starts, {args.final_periods:g} periods, seed {args.eval_seed}):")
+        print(_save_result(res, Path(run)))
+        results.append(res)
+    if group is not None and len(results) > 1:
+        print(aggregate_results(results, f"across {len(results)} seeds (IQM and mean, stratified "
+                                         "bootstrap 95% CI):", group))
+        print(f"wrote {group}/aggregate.txt, scores.npz")
+    return 0
 
 
 def _tuned_pyragas() -> tuple[float, float]:
@@ -91,12 +201,17 @@ def build_policies(names, task, env_kwargs):
             # a shipped agent (the task's, or a named one such as suppress_dr) on the unshaped
             # task at the requested point
             which = task if name == "pretrained" else name.split(":", 1)[1]
+            if which not in pretrained.available():
+                raise SystemExit(f"{name!r}: no shipped agent {which!r}; available: "
+                                 f"{', '.join('pretrained:' + a for a in pretrained.available())}")
             label = f"pretrained {pretrained.card(which)['algo'].upper()}" if name == "pretrained" else which
             kw = evaluation_kwargs(pretrained.env_kwargs(which), **env_kwargs)
             out.append((f"agent ({label})", pretrained.load(which), kw))
         elif name.startswith("run:"):
             from .distributed import load_run
 
+            if not (Path(name[4:]) / "config.yml").exists():
+                raise SystemExit(f"{name!r}: {name[4:]!r} is not a run folder of dwo train (no config.yml)")
             model, run_kw, label = load_run(name[4:])
             # the run's observation layout (observe_params), evaluated at the requested point
             obs_kw = {k: v for k, v in run_kw.items() if k == "observe_params"}
@@ -116,33 +231,140 @@ def build_policies(names, task, env_kwargs):
         elif name == "feedback":
             out.append(("linear feedback", C.LinearFeedback(P, u_max), env_kwargs))
         else:
-            raise SystemExit(f"unknown policy {name!r}")
+            raise SystemExit(f"unknown policy {name!r}; allowed: {', '.join(POLICY_NAMES)}")
     return out
+
+
+def _expand_runs(pattern: str) -> list[Path]:
+    import glob
+
+    runs = sorted(Path(p) for p in glob.glob(pattern) if (Path(p) / "config.yml").exists())
+    if not runs:
+        raise SystemExit(f"runs:{pattern}: no run folders (with config.yml) match")
+    return runs
 
 
 def cmd_evaluate(args):
     from .evaluate import evaluate, evaluation_kwargs, format_table
 
+    _check_horizon(args._parser, args.periods, args.transient)
     env_kwargs = _kv(args.env_kwargs)
     if "pretrained" in args.policy and not env_kwargs:
         from . import pretrained
 
         env_kwargs = evaluation_kwargs(pretrained.env_kwargs(args.task))
-    results = []
-    for label, pol, kw in build_policies(args.policy, args.task, env_kwargs):
-        results.append(evaluate(pol, args.task, env_kwargs=kw, name=label, n=args.n,
-                                periods=args.periods, seed=args.seed))
+    ev = dict(n=args.n, periods=args.periods, transient=args.transient, seed=args.seed)
+    results, groups = [], []
+    for spec in args.policy:
+        if spec.startswith("runs:"):
+            names = [f"run:{r}" for r in _expand_runs(spec[5:])]
+            group = [evaluate(pol, args.task, env_kwargs=kw, name=label, **ev)
+                     for label, pol, kw in build_policies(names, args.task, env_kwargs)]
+            results += group
+            groups.append((spec, group))
+            continue
+        for label, pol, kw in build_policies([spec], args.task, env_kwargs):
+            results.append(evaluate(pol, args.task, env_kwargs=kw, name=label, **ev))
     table = format_table(results)
     print(table)
-    if args.out:
-        out = Path(args.out)
+    out = Path(args.out) if args.out else None
+    aggregates = []
+    for i, (spec, group) in enumerate(groups):
+        text = aggregate_results(group, f"{spec}: {len(group)} runs x {args.n} starts (IQM and mean, "
+                                        "stratified bootstrap 95% CI)",
+                                 out / f"runs{i}" if out else None, pattern=spec, seed=args.seed)
+        print("\n" + text)
+        aggregates.append(text)
+    if out:
+        import numpy as np
+
+        from .stats import save_scores
+
         out.mkdir(parents=True, exist_ok=True)
-        (out / "evaluation.txt").write_text(table + "\n")
+        (out / "evaluation.txt").write_text("\n\n".join([table] + aggregates) + "\n")
         (out / "evaluation.json").write_text(json.dumps([r.row() for r in results], indent=2, default=float))
+        save_scores(out / "per_start.npz", {f"{r.name}/{k}": np.asarray(v)
+                                            for r in results for k, v in scores_of(r).items()},
+                    runs=[r.name for r in results], task=args.task, **ev)
         from .plots import plot_comparison
 
         plot_comparison(results, out / "comparison.png")
-        print(f"wrote {out}/evaluation.txt, evaluation.json, comparison.png")
+        print(f"wrote {out}/evaluation.txt, evaluation.json, per_start.npz, comparison.png"
+              + (", runs*/scores.npz" if groups else ""))
+    return 0
+
+
+def compare_to_card(card_metrics: dict, new_metrics: dict) -> tuple[list, bool]:
+    """Rows ``(metric, card, new, verdict)`` and whether every checked metric is inside the
+    card's 95% interval (``verdict``: "ok", "OUTSIDE", or "-" where the card gives no interval)."""
+    import math
+
+    from .stats import format_estimate
+
+    rows, ok = [], True
+    for key, val in card_metrics.items():
+        if key.endswith(("_lo", "_hi")) or not isinstance(val, (int, float)) or key not in new_metrics:
+            continue
+        lo, hi = card_metrics.get(key + "_lo", math.nan), card_metrics.get(key + "_hi", math.nan)
+        new = new_metrics[key]
+        nlo, nhi = new_metrics.get(key + "_lo", math.nan), new_metrics.get(key + "_hi", math.nan)
+        if lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi):
+            tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+            inside = math.isfinite(new) and lo - tol <= new <= hi + tol
+            ok &= inside
+            verdict = "ok" if inside else "OUTSIDE"
+        else:
+            verdict = "-"
+        rows.append((key, format_estimate(val, lo if lo is not None else math.nan, hi if hi is not None else math.nan),
+                     format_estimate(new, nlo, nhi), verdict))
+    return rows, ok
+
+
+def cmd_reproduce(args):
+    from . import pretrained
+    from .evaluate import evaluate
+    from .train import algo_class, train
+
+    if args.name not in pretrained.available():
+        args._parser.error(f"no shipped agent {args.name!r}; available: {', '.join(pretrained.available())}")
+    card = pretrained.card(args.name)
+    steps = int(float(args.steps)) if args.steps else int(card["n_timesteps"])
+    ev = card["evaluation"]
+    n, periods = args.n or ev["n"], args.periods or ev["periods"]
+    _check_horizon(args._parser, periods, args.transient)
+    exact = steps == int(card["n_timesteps"]) and n == ev["n"] and periods == ev["periods"]
+    if args.run:
+        run = Path(args.run)
+    else:
+        import time
+
+        hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
+        print(f"retraining {args.name}: {card['algo'].upper()} task {card['task']}, seed {card['seed']}, "
+              f"{steps:,} steps (card: {int(card['n_timesteps']):,}; the card's run took "
+              f"{card.get('wall_s', float('nan')):.0f} s)")
+        run = train(card["algo"], card["task"], int(card["seed"]), config=hp, timesteps=steps, out=args.out,
+                    name=f"reproduce_{args.name}_{time.strftime('%Y%m%d-%H%M%S')}",
+                    progress_bar=not args.no_progress, command="dwo " + " ".join(args._argv))
+    model = algo_class(card["algo"]).load(run / "model.zip", device="cpu")
+    res = evaluate(model, card["task"], env_kwargs=ev["env_kwargs"], name=f"reproduced {args.name}",
+                   n=n, periods=periods, transient=args.transient, seed=ev["seed"])
+    _save_result(res, run, "reproduce")
+    rows, ok = compare_to_card(ev["metrics"], res.metrics)
+    head = ("metric", "card [95% CI]", "reproduced [95% CI]", "inside card CI")
+    w = [max(len(str(r[i])) for r in [head] + rows) for i in range(4)]
+    print(f"run folder: {run}")
+    print(f"evaluation: {n} starts, {periods:g} periods, seed {ev['seed']}, env_kwargs {ev['env_kwargs']}")
+    for r in [head, tuple("-" * k for k in w)] + rows:
+        print("  ".join(str(c).ljust(k) for c, k in zip(r, w)))
+    if not exact:
+        print("NOTE: the budget or the evaluation differs from the card's (steps "
+              f"{steps:,} vs {int(card['n_timesteps']):,}, n {n} vs {ev['n']}, periods {periods:g} vs "
+              f"{ev['periods']:g}): the card's intervals do not apply; this is a quick check, not a "
+              "reproduction (exit status 0 either way)")
+        return 0
+    print("reproduced: every checked metric is inside the card's interval" if ok else
+          "NOT reproduced: some metrics fall outside the card's intervals")
+    return 0 if ok else 1
 
 
 def cmd_figures(args):
@@ -161,39 +383,89 @@ def cmd_bench(args):
         runpy.run_path(str(script), run_name="__main__")
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="dwo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Shows the defaults and keeps the description's layout."""
+
+
+def main(argv=None) -> int:
+    """Run ``dwo`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    from .evaluate import EVAL_SEED
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = argparse.ArgumentParser(prog="dwo", description=__doc__, formatter_class=_Formatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    t = sub.add_parser("train", help="train an SB3 agent")
-    t.add_argument("--algo", default="ppo", choices=("ppo", "sac", "td3"))
-    t.add_argument("--task", default="suppress", choices=("suppress", "jump"))
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--timesteps", default=None)
+    t = sub.add_parser("train", help="train an SB3 agent (or one per seed)", formatter_class=_Formatter,
+                       description="Train with agents/hyperparams/{algo}.yml; periodic evaluation keeps "
+                                   "best_model.zip,\ncheckpoints allow --resume, a final evaluation is printed.")
+    t.add_argument("--algo", default="ppo", choices=("ppo", "sac", "td3"), help="SB3 algorithm")
+    t.add_argument("--task", default="suppress", choices=("suppress", "jump"), help="control task")
+    t.add_argument("--seed", type=int, default=0, help="training seed (SB3 and the envs)")
+    t.add_argument("--seeds", default=None, help="several seeds, e.g. 0-4 or 0,2,5: one run folder each "
+                   "under OUT/{algo}_{task}_seeds_{time}/s{seed}, then the table across seeds")
+    t.add_argument("--dask", default=None, metavar="ADDR", help="train the seeds on this Dask scheduler "
+                   "(agents.distributed.train_many); default: one after the other here")
+    t.add_argument("--timesteps", default=None, help="total steps; None: the config's n_timesteps")
     t.add_argument("--env-kwargs", nargs="*", default=[], help="key:value pairs (DoubleWell-v0 arguments)")
     t.add_argument("--params", nargs="*", default=[], help="key:value hyperparameter overrides")
     t.add_argument("--shaping", action="store_true", help="Melnikov potential-based shaping")
-    t.add_argument("--tensorboard", action="store_true")
-    t.add_argument("--no-progress", action="store_true")
-    t.add_argument("--evaluate", action="store_true", help="evaluate the trained agent afterwards")
-    t.add_argument("--out", default="runs")
+    t.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in RUN/tb")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--eval-freq", default="100000", help="steps between evaluations (best_model.zip); 0: none")
+    t.add_argument("--eval-n", type=int, default=8, help="starts of the periodic evaluation")
+    t.add_argument("--eval-periods", type=float, default=200, help="periods of the periodic evaluation")
+    t.add_argument("--checkpoint-freq", default="100000", help="steps between checkpoints; 0: none")
+    t.add_argument("--resume", default=None, metavar="RUN", help="continue RUN from its latest checkpoint "
+                   "(its config and seed) to --timesteps in total")
+    t.add_argument("--final-eval", action=argparse.BooleanOptionalAction, default=True,
+                   help="evaluate the final model (evaluation.txt/.json/.npz in the run folder)")
+    t.add_argument("--final-n", type=int, default=32, help="starts of the final evaluation")
+    t.add_argument("--final-periods", type=float, default=500, help="periods of the final evaluation")
+    t.add_argument("--transient", type=int, default=100, help="periods excluded from lambda1 and the 0-1 test")
+    t.add_argument("--eval-seed", type=int, default=EVAL_SEED, help="seed of the final evaluation's starts")
+    t.add_argument("--out", default="runs", help="folder for the run folders")
     t.set_defaults(func=cmd_train)
-    e = sub.add_parser("evaluate", help="evaluate policies (table with confidence intervals)")
-    e.add_argument("--task", default="suppress", choices=("suppress", "jump"))
-    e.add_argument("--policy", nargs="+", default=["pretrained", "zero"])
-    e.add_argument("--env-kwargs", nargs="*", default=[])
-    e.add_argument("--n", type=int, default=32)
-    e.add_argument("--periods", type=float, default=500)
-    e.add_argument("--seed", type=int, default=1000)
-    e.add_argument("--out", default=None)
+    e = sub.add_parser("evaluate", help="evaluate policies (table with confidence intervals)",
+                       formatter_class=_Formatter,
+                       description="Policies: " + ", ".join(POLICY_NAMES) + ".\nrun:DIR evaluates a run "
+                       "folder of dwo train; runs:GLOB (quote it) evaluates every matching\nrun folder and "
+                       "adds the table across them (IQM, mean, stratified-bootstrap 95% CI).")
+    e.add_argument("--task", default="suppress", choices=("suppress", "jump"), help="control task")
+    e.add_argument("--policy", nargs="+", default=["pretrained", "zero"],
+                   help="policy names: " + ", ".join(POLICY_NAMES))
+    e.add_argument("--env-kwargs", nargs="*", default=[], help="key:value pairs (DoubleWell-v0 arguments)")
+    e.add_argument("--n", type=int, default=32, help="initial conditions")
+    e.add_argument("--periods", type=float, default=500, help="horizon in forcing periods")
+    e.add_argument("--transient", type=int, default=100,
+                   help="periods excluded from lambda1 and the 0-1 test (periods - transient >= 50)")
+    e.add_argument("--seed", type=int, default=EVAL_SEED, help="evaluation seed (env i gets seed + i)")
+    e.add_argument("--out", default=None, help="folder for evaluation.txt/.json, per_start.npz, comparison.png")
     e.set_defaults(func=cmd_evaluate)
-    f = sub.add_parser("figures", help="regenerate the paper's figures")
-    f.add_argument("--out", default="figures")
+    r = sub.add_parser("reproduce", help="retrain a shipped agent from its model card and check the card",
+                       formatter_class=_Formatter,
+                       description="Retrains agents/pretrained/NAME with the card's seed, hyperparameters "
+                       "and steps,\nre-runs the card's evaluation, prints both side by side and exits 1 "
+                       "when a metric\nfalls outside the card's 95% interval. With --steps, --n or --periods "
+                       "differing from\nthe card it is a quick check only (exit 0).")
+    r.add_argument("name", help="a shipped agent (agents/pretrained/NAME.json)")
+    r.add_argument("--steps", default=None, help="override the card's steps (quick check; the card's "
+                   "intervals then do not apply)")
+    r.add_argument("--n", type=int, default=None, help="override the card's evaluation starts")
+    r.add_argument("--periods", type=float, default=None, help="override the card's evaluation periods")
+    r.add_argument("--transient", type=int, default=100, help="periods excluded from lambda1 and the 0-1 test")
+    r.add_argument("--run", default=None, help="skip training: check this run folder's model.zip")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--out", default="runs", help="folder for the run folder")
+    r.set_defaults(func=cmd_reproduce)
+    f = sub.add_parser("figures", help="regenerate the paper's figures", formatter_class=_Formatter)
+    f.add_argument("--out", default="figures", help="output folder")
     f.set_defaults(func=cmd_figures)
-    b = sub.add_parser("bench", help="run the benchmarks")
+    b = sub.add_parser("bench", help="run the benchmarks", formatter_class=_Formatter)
     b.set_defaults(func=cmd_bench)
     args = ap.parse_args(argv)
-    args.func(args)
+    args._argv = argv
+    args._parser = {"train": t, "evaluate": e, "reproduce": r, "figures": f, "bench": b}[args.cmd]
+    return int(args.func(args) or 0)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,0 +1,130 @@
+"""The ``dwo`` command line, in-process (agents.cli.main) with tiny budgets."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.cli import compare_to_card, main
+
+pytest.importorskip("stable_baselines3")
+
+_EVAL = ["--n", "2", "--periods", "60", "--transient", "10"]
+
+
+def test_help_shows_defaults_and_run_dir(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "(default: 1000)" in out and "run:DIR" in out and "runs:GLOB" in out
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    out = capsys.readouterr().out
+    assert "--resume" in out and "(default: 100000)" in out
+
+
+def test_short_horizon_is_a_clear_error_not_a_traceback(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--periods", "100", "--policy", "zero"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "periods - transient >= 50" in err and "--transient 50" in err
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--periods", "100", "--transient", "-1", "--policy", "zero"])
+    assert exc.value.code == 2 and "--transient -1" in capsys.readouterr().err
+
+
+def test_unknown_policy_lists_the_valid_names():
+    with pytest.raises(SystemExit, match="unknown policy 'foo'; allowed: pretrained, pretrained:NAME, run:DIR"):
+        main(["evaluate", "--policy", "foo", *_EVAL])
+    with pytest.raises(SystemExit, match="no shipped agent 'nope'; available: .*pretrained:suppress"):
+        main(["evaluate", "--policy", "pretrained:nope", *_EVAL])
+    with pytest.raises(SystemExit, match="not a run folder"):
+        main(["evaluate", "--policy", "run:/nonexistent/run", *_EVAL])
+    with pytest.raises(SystemExit, match="no run folders"):
+        main(["evaluate", "--policy", "runs:/nonexistent/*", *_EVAL])
+
+
+def test_cli_and_python_evaluate_agree_on_the_seed(tmp_path, capsys):
+    from agents import controllers as C
+    from agents.evaluate import evaluate
+    from agents.stats import load_scores
+
+    assert main(["evaluate", "--policy", "zero", "--env-kwargs", "mu:0.24", "u_max:0.1", *_EVAL,
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "[0, 0]" not in out  # a spreadless column is printed without an interval
+    scores, runs, meta = load_scores(tmp_path / "per_start.npz")
+    assert runs == ["uncontrolled"] and meta["seed"] == 1000
+    py = evaluate(C.ZeroControl(0.1), "suppress", env_kwargs={"mu": 0.24, "u_max": 0.1}, n=2, periods=60,
+                  transient=10)  # Python's default seed
+    np.testing.assert_array_equal(scores["uncontrolled/u_rms"], py.per_ic["u_rms"])
+    np.testing.assert_array_equal(scores["uncontrolled/return"], py.per_ic["return"])
+
+
+def test_train_seeds_final_evaluation_resume_and_runs_aggregate(tmp_path, capsys):
+    import stable_baselines3 as sb3
+
+    from agents.stats import load_scores
+
+    tiny = ["--params", "n_steps:64", "batch_size:128", "n_epochs:1", "n_envs:2", "--env-kwargs",
+            "max_periods:5", "--eval-freq", "0", "--checkpoint-freq", "128", "--no-progress"]
+    final = ["--final-n", "2", "--final-periods", "60", "--transient", "10"]
+    assert main(["train", "--seeds", "0-1", "--timesteps", "256", *tiny, *final, "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    (group,) = tmp_path.glob("ppo_suppress_seeds_*")
+    runs = sorted(p for p in group.glob("s*") if p.is_dir())
+    assert [r.name for r in runs] == ["s0", "s1"]
+    assert out.count("final evaluation (2 starts, 60 periods, seed 1000)") == 2
+    assert "across 2 seeds" in out and "IQM" in out
+    assert (group / "aggregate.txt").exists()
+    for r in runs:
+        assert json.loads((r / "args.json").read_text())["seed"] == int(r.name[1:])
+    train_scores, names, _ = load_scores(group / "scores.npz")
+    assert names == ["s0", "s1"] and train_scores["u_rms"].shape == (2, 2)
+    # dwo evaluate runs:GLOB with the same settings re-obtains the same per-start numbers
+    assert main(["evaluate", "--policy", f"runs:{group}/s*", *_EVAL, "--out", str(tmp_path / "ev")]) == 0
+    out = capsys.readouterr().out
+    assert "2 runs x 2 starts" in out
+    ev_scores, names, meta = load_scores(tmp_path / "ev" / "runs0" / "scores.npz")
+    assert names == ["s0", "s1"] and meta["pattern"].startswith("runs:")
+    np.testing.assert_array_equal(ev_scores["u_rms"], train_scores["u_rms"])
+    # resume the first seed to 512 steps from its latest checkpoint
+    assert main(["train", "--resume", str(runs[0]), "--timesteps", "512", "--eval-freq", "0",
+                 "--checkpoint-freq", "128", "--no-progress", "--no-final-eval"]) == 0
+    assert sb3.PPO.load(runs[0] / "model.zip", device="cpu").num_timesteps == 512
+
+
+def test_bad_seeds_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--seeds", "3-1", "--no-progress"])
+    assert exc.value.code == 2 and "--seeds '3-1'" in capsys.readouterr().err
+
+
+def test_compare_to_card():
+    card = {"u_rms": 0.007, "u_rms_lo": 0.0066, "u_rms_hi": 0.0076, "saturation": 0.0, "saturation_lo": 0.0,
+            "saturation_hi": 0.0, "u_rms_median": 0.0077, "lambda1": float("nan"), "lambda1_lo": float("nan"),
+            "lambda1_hi": float("nan")}
+    inside = {"u_rms": 0.0070, "u_rms_lo": 0.0068, "u_rms_hi": 0.0072, "saturation": 0.0,
+              "u_rms_median": 0.009, "lambda1": float("nan")}
+    rows, ok = compare_to_card(card, inside)
+    assert ok and {r[0]: r[3] for r in rows} == {"u_rms": "ok", "saturation": "ok", "u_rms_median": "-",
+                                                 "lambda1": "-"}
+    rows, ok = compare_to_card(card, dict(inside, u_rms=0.0080))
+    assert not ok and dict((r[0], r[3]) for r in rows)["u_rms"] == "OUTSIDE"
+    rows, ok = compare_to_card(card, dict(inside, saturation=0.01))
+    assert not ok
+
+
+def test_reproduce_quick_check_prints_the_card_beside_the_new_numbers(tmp_path, capsys):
+    rc = main(["reproduce", "suppress", "--steps", "256", *_EVAL, "--no-progress", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0  # a quick check (fewer steps than the card's): reported, not enforced
+    assert "card [95% CI]" in out and "reproduced [95% CI]" in out and "do not apply" in out
+    assert "-304.2 [-349, -260]" in out  # the card's return with its interval
+    (run,) = tmp_path.glob("reproduce_suppress_*")
+    assert (run / "reproduce.npz").exists()
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "nope"])
+    assert exc.value.code == 2
