@@ -176,7 +176,8 @@ def _tuned_pyragas() -> tuple[float, float]:
 
 def build_policies(names, task, env_kwargs):
     """``[(label, policy, env_kwargs)]`` by name: pretrained, pretrained:NAME, zero, cancellation,
-    pyragas, pump, pump-coast, feedback, run:DIR; a jump name with ``+coast`` appended is wrapped
+    pyragas, pump, pump-coast, feedback, run:DIR (evaluated at its unshaped training point
+    updated by ``env_kwargs``); a jump name with ``+coast`` appended is wrapped
     in :class:`~agents.controllers.CoastingHold`. ``pyragas`` uses the gains tuned for the shipped
     suppress agent's card (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
     from dwo_env.env import make_settings
@@ -213,9 +214,10 @@ def build_policies(names, task, env_kwargs):
             if not (Path(name[4:]) / "config.yml").exists():
                 raise SystemExit(f"{name!r}: {name[4:]!r} is not a run folder of dwo train (no config.yml)")
             model, run_kw, label = load_run(name[4:])
-            # the run's observation layout (observe_params), evaluated at the requested point
+            # the run's unshaped training point (its reward weights, observation layout), with
+            # the requested parameters on top; the observation layout is the run's
             obs_kw = {k: v for k, v in run_kw.items() if k == "observe_params"}
-            out.append((label, model, {**env_kwargs, **obs_kw}))
+            out.append((label, model, {**evaluation_kwargs(run_kw), **env_kwargs, **obs_kw}))
         elif name == "zero":
             out.append(("uncontrolled", C.ZeroControl(u_max), env_kwargs))
         elif name == "cancellation":

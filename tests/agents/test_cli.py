@@ -69,7 +69,7 @@ def test_train_seeds_final_evaluation_resume_and_runs_aggregate(tmp_path, capsys
     from agents.stats import load_scores
 
     tiny = ["--params", "n_steps:64", "batch_size:128", "n_epochs:1", "n_envs:2", "--env-kwargs",
-            "max_periods:5", "--eval-freq", "0", "--checkpoint-freq", "128", "--no-progress"]
+            "max_periods:5", "effort_weight:7.0", "mu:0.3", "--eval-freq", "0", "--checkpoint-freq", "128", "--no-progress"]
     final = ["--final-n", "2", "--final-periods", "60", "--transient", "10"]
     assert main(["train", "--seeds", "0-1", "--timesteps", "256", *tiny, *final, "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -89,7 +89,8 @@ def test_train_seeds_final_evaluation_resume_and_runs_aggregate(tmp_path, capsys
     assert "2 runs x 2 starts" in out
     ev_scores, names, meta = load_scores(tmp_path / "ev" / "runs0" / "scores.npz")
     assert names == ["s0", "s1"] and meta["pattern"].startswith("runs:")
-    np.testing.assert_array_equal(ev_scores["u_rms"], train_scores["u_rms"])
+    for key in ("u_rms", "return", "regular"):
+        np.testing.assert_array_equal(ev_scores[key], train_scores[key])
     # resume the first seed to 512 steps from its latest checkpoint
     assert main(["train", "--resume", str(runs[0]), "--timesteps", "512", "--eval-freq", "0",
                  "--checkpoint-freq", "128", "--no-progress", "--no-final-eval"]) == 0
