@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench figures clean
+.PHONY: demo test bench figures docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,11 @@ bench: $(STAMP)
 
 figures: $(STAMP)
 	$(PY) -m analysis.figures --out figures
+
+# the docs site (mkdocs-material + mkdocstrings), warnings are errors; output in site/
+docs: $(STAMP)
+	$(PY) -m pip install -q -e ".[docs]"
+	$(PY) -m mkdocs build --strict
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache
