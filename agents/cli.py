@@ -334,10 +334,24 @@ def cmd_reproduce(args):
     ev = card["evaluation"]
     n, periods = args.n or ev["n"], args.periods or ev["periods"]
     _check_horizon(args._parser, periods, args.transient)
-    exact = steps == int(card["n_timesteps"]) and n == ev["n"] and periods == ev["periods"]
+    same_config = True
     if args.run:
+        import yaml
+
         run = Path(args.run)
-    else:
+        if not (run / "config.yml").exists():
+            args._parser.error(f"--run {args.run}: not a run folder (no config.yml)")
+        cfg = yaml.safe_load((run / "config.yml").read_text())
+        steps = int(json.loads((run / "args.json").read_text())["n_timesteps"])
+        seed = json.loads((run / "args.json").read_text())["seed"]
+        hp = {k: v for k, v in cfg.items() if k not in ("algo", "task", "env_kwargs", "n_timesteps")}
+        card_hp = {k: v for k, v in card["hyperparams"].items() if k != "n_timesteps"}
+        same_config = (cfg["algo"] == card["algo"] and cfg["task"] == card["task"] and seed == card["seed"]
+                       and hp == card_hp and cfg["env_kwargs"] == card["env_kwargs"])
+        if not same_config:
+            print(f"NOTE: {run} was not trained with the card's algo, seed, hyperparameters and env_kwargs")
+    exact = same_config and steps == int(card["n_timesteps"]) and n == ev["n"] and periods == ev["periods"]
+    if not args.run:
         import time
 
         hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
@@ -359,7 +373,7 @@ def cmd_reproduce(args):
     for r in [head, tuple("-" * k for k in w)] + rows:
         print("  ".join(str(c).ljust(k) for c, k in zip(r, w)))
     if not exact:
-        print("NOTE: the budget or the evaluation differs from the card's (steps "
+        print("NOTE: the training or the evaluation differs from the card's (steps "
               f"{steps:,} vs {int(card['n_timesteps']):,}, n {n} vs {ev['n']}, periods {periods:g} vs "
               f"{ev['periods']:g}): the card's intervals do not apply; this is a quick check, not a "
               "reproduction (exit status 0 either way)")
@@ -454,7 +468,8 @@ def main(argv=None) -> int:
     r.add_argument("--n", type=int, default=None, help="override the card's evaluation starts")
     r.add_argument("--periods", type=float, default=None, help="override the card's evaluation periods")
     r.add_argument("--transient", type=int, default=100, help="periods excluded from lambda1 and the 0-1 test")
-    r.add_argument("--run", default=None, help="skip training: check this run folder's model.zip")
+    r.add_argument("--run", default=None, help="skip training: check this run folder's model.zip (its "
+                   "steps and config count)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--out", default="runs", help="folder for the run folder")
     r.set_defaults(func=cmd_reproduce)

@@ -129,3 +129,13 @@ def test_reproduce_quick_check_prints_the_card_beside_the_new_numbers(tmp_path, 
     with pytest.raises(SystemExit) as exc:
         main(["reproduce", "nope"])
     assert exc.value.code == 2
+
+
+def test_reproduce_run_with_another_config_is_only_a_quick_check(tmp_path, capsys):
+    from agents.train import train
+
+    run = train("ppo", "suppress", seed=5, timesteps=128, out=str(tmp_path), name="r", progress_bar=False,
+                hyperparams={"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2})
+    assert main(["reproduce", "suppress", "--run", str(run), *_EVAL]) == 0
+    out = capsys.readouterr().out
+    assert "was not trained with the card's" in out and "steps 128 vs 4,000,000" in out
