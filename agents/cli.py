@@ -108,7 +108,7 @@ def cmd_train(args):
 
     if args.final_eval:
         _check_horizon(args._parser, args.final_periods, args.transient)
-    if args.eval_freq:
+    if int(float(args.eval_freq)):
         _check_horizon(args._parser, args.eval_periods, args.transient)
     env_kwargs = _kv(args.env_kwargs)
     if args.shaping:
@@ -139,7 +139,7 @@ def cmd_train(args):
         if args.dask:
             from .distributed import train_many
 
-            runs = train_many(configs, client=args.dask)
+            runs = train_many([dict(c, progress_bar=False) for c in configs], client=args.dask)
         else:
             runs = [train(**c) for c in configs]
     results = []
@@ -426,10 +426,10 @@ def main(argv=None) -> int:
     t.add_argument("--shaping", action="store_true", help="Melnikov potential-based shaping")
     t.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in RUN/tb")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
-    t.add_argument("--eval-freq", default="100000", help="steps between evaluations (best_model.zip); 0: none")
+    t.add_argument("--eval-freq", default="500000", help="steps between evaluations (best_model.zip); 0: none")
     t.add_argument("--eval-n", type=int, default=8, help="starts of the periodic evaluation")
     t.add_argument("--eval-periods", type=float, default=200, help="periods of the periodic evaluation")
-    t.add_argument("--checkpoint-freq", default="100000", help="steps between checkpoints; 0: none")
+    t.add_argument("--checkpoint-freq", default="500000", help="steps between checkpoints; 0: none")
     t.add_argument("--resume", default=None, metavar="RUN", help="continue RUN from its latest checkpoint "
                    "(its config and seed) to --timesteps in total")
     t.add_argument("--final-eval", action=argparse.BooleanOptionalAction, default=True,

@@ -21,7 +21,7 @@ def test_help_shows_defaults_and_run_dir(capsys):
     with pytest.raises(SystemExit):
         main(["train", "--help"])
     out = capsys.readouterr().out
-    assert "--resume" in out and "(default: 100000)" in out
+    assert "--resume" in out and "(default: 500000)" in out
 
 
 def test_short_horizon_is_a_clear_error_not_a_traceback(capsys):
