@@ -8,6 +8,7 @@
     dwo evaluate --task suppress --policy run:runs/my_run        # your own run folder
     dwo evaluate --task suppress --policy "runs:runs/ppo_suppress_*/s*"   # across seeds: IQM
     dwo reproduce suppress                                       # retrain a shipped agent, check its card
+    dwo aggregate runs/*/evaluation.npz                          # re-aggregate saved per-start arrays
     dwo figures [--out figures]
     dwo bench
 
@@ -383,6 +384,54 @@ def cmd_reproduce(args):
     return 0 if ok else 1
 
 
+def load_runs_scores(paths) -> tuple[dict, list]:
+    """``({metric: (runs, strata)}, run names)`` joined from saved per-start files: a run's
+    ``evaluation.npz`` (dwo train), ``scores.npz`` (dwo train --seeds, dwo evaluate runs:GLOB)
+    or ``per_start.npz`` (dwo evaluate: one run per policy label). Metrics missing from a file
+    are dropped."""
+    import numpy as np
+
+    from .stats import load_scores
+
+    rows, names = {}, []
+    for path in paths:
+        sc, runs, _ = load_scores(path)
+        if any("/" in k for k in sc):  # per_start.npz: "label/metric" -> (n,)
+            for r in runs:
+                names.append(r)
+                for k, v in sc.items():
+                    label, metric = k.rsplit("/", 1)
+                    if label == r:
+                        rows.setdefault(metric, []).append(np.atleast_1d(v))
+        else:  # metric -> (runs, n)
+            names += runs
+            for k, v in sc.items():
+                rows.setdefault(k, []).extend(list(np.atleast_2d(v)))
+    shapes = {k: {np.shape(x) for x in v} for k, v in rows.items()}
+    scores = {k: np.stack(v) for k, v in rows.items() if len(v) == len(names) and len(shapes[k]) == 1}
+    if not scores:
+        raise SystemExit("no metric is present, with the same starts, in every run of "
+                         f"{[str(p) for p in paths]}")
+    return scores, names
+
+
+def cmd_aggregate(args):
+    from .stats import aggregate, format_aggregate, save_scores
+
+    scores, names = load_runs_scores(args.files)
+    order = ["return", "u_rms", "u_peak", "saturation", "in_target", "K", "lambda1", "regular", "met"]
+    keys = [k for k in order if k in scores] + [k for k in scores if k not in order]
+    strata = {scores[k].shape[1] for k in keys if scores[k].shape[1] > 1}
+    text = format_aggregate(aggregate(scores, n_boot=args.n_boot, seed=args.seed),
+                            f"{len(names)} runs x {', '.join(map(str, sorted(strata))) or 1} starts "
+                            "(IQM and mean, stratified bootstrap 95% CI): " + ", ".join(names), metrics=keys)
+    print(text)
+    if args.out:
+        save_scores(args.out, scores, runs=names, combined_from=[str(f) for f in args.files])
+        print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_figures(args):
     from analysis.figures.__main__ import main as figures_main
 
@@ -473,6 +522,17 @@ def main(argv=None) -> int:
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--out", default="runs", help="folder for the run folder")
     r.set_defaults(func=cmd_reproduce)
+    g = sub.add_parser("aggregate", help="re-aggregate saved per-start arrays across runs",
+                       formatter_class=_Formatter,
+                       description="The table across runs (IQM, mean, stratified-bootstrap 95% CI) from "
+                       "saved per-start\narrays: evaluation.npz (dwo train), scores.npz (dwo train --seeds, "
+                       "dwo evaluate runs:GLOB),\nper_start.npz (dwo evaluate); the runs must share their "
+                       "starts (evaluation seed, n, periods).")
+    g.add_argument("files", nargs="+", help=".npz files written by dwo train / dwo evaluate")
+    g.add_argument("--n-boot", type=int, default=2000, help="bootstrap samples")
+    g.add_argument("--seed", type=int, default=0, help="seed of the resampling")
+    g.add_argument("--out", default=None, help="write the joined arrays to this .npz")
+    g.set_defaults(func=cmd_aggregate)
     f = sub.add_parser("figures", help="regenerate the paper's figures", formatter_class=_Formatter)
     f.add_argument("--out", default="figures", help="output folder")
     f.set_defaults(func=cmd_figures)
@@ -480,7 +540,7 @@ def main(argv=None) -> int:
     b.set_defaults(func=cmd_bench)
     args = ap.parse_args(argv)
     args._argv = argv
-    args._parser = {"train": t, "evaluate": e, "reproduce": r, "figures": f, "bench": b}[args.cmd]
+    args._parser = {"train": t, "evaluate": e, "reproduce": r, "aggregate": g, "figures": f, "bench": b}[args.cmd]
     return int(args.func(args) or 0)
 
 

@@ -124,8 +124,9 @@ def stratified_bootstrap(scores, statistic="iqm", *, confidence: float = 0.95, n
     -------
     tuple of float
         The statistic of ``scores`` and the ``(1 - confidence) / 2`` and ``(1 + confidence) / 2``
-        percentiles of its bootstrap distribution; NaN interval when the scores have no spread or
-        there is a single run; all NaN when a score is not finite.
+        percentiles of its bootstrap distribution; NaN interval when the scores have no spread,
+        there is a single run or every bootstrap sample gives the same value (the interval would
+        read "[x, x]"); all NaN when a score is not finite.
     """
     if isinstance(statistic, str) and statistic not in STATISTICS:
         raise ValueError(f"statistic={statistic!r}: allowed {sorted(STATISTICS)} or a callable")
@@ -153,6 +154,8 @@ def stratified_bootstrap(scores, statistic="iqm", *, confidence: float = 0.95, n
         idx = rng.integers(0, runs, size=(b, runs, strata))  # runs resampled within each stratum
         boot[i:i + b] = fn(s[idx, cols].reshape(b, -1), axis=1)
     lo, hi = np.quantile(boot, [0.5 - confidence / 2, 0.5 + confidence / 2])
+    if lo == hi:  # a degenerate bootstrap distribution (e.g. the IQM of mostly zeros): no interval
+        return (est, math.nan, math.nan)
     return (est, float(lo), float(hi))
 
 

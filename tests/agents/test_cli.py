@@ -91,6 +91,14 @@ def test_train_seeds_final_evaluation_resume_and_runs_aggregate(tmp_path, capsys
     assert names == ["s0", "s1"] and meta["pattern"].startswith("runs:")
     for key in ("u_rms", "return", "regular"):
         np.testing.assert_array_equal(ev_scores[key], train_scores[key])
+    # dwo aggregate re-aggregates the runs' saved per-start arrays into the same table
+    assert main(["aggregate", *(str(r / "evaluation.npz") for r in runs), "--out", str(tmp_path / "j.npz")]) == 0
+    out = capsys.readouterr().out
+    table = (group / "aggregate.txt").read_text().splitlines()[1:]
+    assert out.splitlines()[1:len(table) + 1] == table
+    joined, names, _ = load_scores(tmp_path / "j.npz")
+    assert names == ["s0", "s1"]
+    np.testing.assert_array_equal(joined["u_rms"], train_scores["u_rms"])
     # resume the first seed to 512 steps from its latest checkpoint
     assert main(["train", "--resume", str(runs[0]), "--timesteps", "512", "--eval-freq", "0",
                  "--checkpoint-freq", "128", "--no-progress", "--no-final-eval"]) == 0

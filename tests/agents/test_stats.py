@@ -67,7 +67,11 @@ def test_stratified_bootstrap_resamples_within_strata():
     # every run agrees at each start: resampling runs within a start changes nothing
     s = np.tile(np.arange(8.0), (5, 1))
     est, lo, hi = stats.stratified_bootstrap(s, "mean")
-    assert est == 3.5 and lo == hi == 3.5
+    assert est == 3.5 and math.isnan(lo) and math.isnan(hi)  # a degenerate bootstrap: no interval
+    # the IQM of mostly zeros: every resample gives 0, printed without "[0, 0]"
+    s = np.zeros((5, 32))
+    s[0, 0] = 1.0
+    assert stats.format_estimate(*stats.stratified_bootstrap(s, "iqm")) == "0"
     # a plain bootstrap over all 40 scores would vary; the stratified one must not
     s = np.array([[0.0, 10.0], [1.0, 11.0], [2.0, 12.0]])
     est, lo, hi = stats.stratified_bootstrap(s, "mean", n_boot=2000)
