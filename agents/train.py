@@ -3,8 +3,9 @@
     dwo train --algo ppo --task suppress --seed 0 [--timesteps N] [--env-kwargs mu:0.24 u_max:0.1]
               [--shaping] [--tensorboard] [--out runs]
 
-Hyperparameters come from ``agents/hyperparams/{algo}.yml`` (rl-zoo3 style, keyed by env id:
-``DoubleWell-v0`` for suppress, ``DoubleWell-v0-jump`` for jump, each with ``env_kwargs``). Every
+Hyperparameters come from ``agents/hyperparams/{algo}.yml`` (rl-zoo3 style, keyed by registered
+env id: ``DoubleWell-v0`` (= ``DoubleWellSuppress-v0``) for suppress, ``DoubleWellJump-v0`` for
+jump, each with ``env_kwargs``; rl-zoo3 reads the same files with ``-conf``). Every
 run folder holds ``config.yml`` (hyperparameters and env_kwargs as used), ``command.txt``,
 ``args.json`` (seed, ...), ``versions.json``, ``progress.csv`` (SB3's logger: the learning curve),
 optionally TensorBoard logs, and ``model.zip``. A run is reproducible from its config and seed
@@ -36,8 +37,14 @@ def algo_class(algo: str):
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
+#: task -> the registered env id whose entry in the hyperparameter files is the task's
+TASK_ENV_IDS = {"suppress": "DoubleWell-v0", "jump": "DoubleWellJump-v0"}
+
+
 def _hp_key(task: str) -> str:
-    return "DoubleWell-v0" if task == "suppress" else f"DoubleWell-v0-{task}"
+    if task not in TASK_ENV_IDS:
+        raise ValueError(f"task={task!r}: allowed {sorted(TASK_ENV_IDS)}")
+    return TASK_ENV_IDS[task]
 
 
 def load_hyperparams(algo: str, task: str, path: str | os.PathLike | None = None) -> dict:

@@ -1,19 +1,40 @@
 """dwo-env: the forced generalized double-well oscillator with fractional damping.
 
-``import dwo_env`` registers ``DoubleWell-v0`` (single env and native vector env) with Gymnasium.
+``import dwo_env`` registers with Gymnasium (single env and native vector env each):
+
+* ``DoubleWell-v0``: the suppress task (``task="suppress"`` by default; ``task="jump"`` switches);
+* ``DoubleWellSuppress-v0``: the same as ``DoubleWell-v0`` (an explicit name for the task);
+* ``DoubleWellJump-v0``: the jump task (``task="jump"``).
+
+The episode length has one source of truth, the env's ``max_periods`` (the env truncates itself
+after ``max_periods*control_steps_per_period`` steps): the registrations set no
+``max_episode_steps``, so ``gym.make("DoubleWell-v0", max_periods=500)`` runs 500 periods.
 Heavy modules (numba kernels, the env classes) load on first use.
 """
 
 from __future__ import annotations
 
 import importlib
+from importlib.metadata import PackageNotFoundError, version
 
 from .params import OscillatorParams
 
-__all__ = ["OscillatorParams", "simulate", "DoubleWellEnv", "DoubleWellVectorEnv", "ENV_ID"]
-__version__ = "0.1.0"
+__all__ = ["OscillatorParams", "simulate", "DoubleWellEnv", "DoubleWellVectorEnv", "ENV_ID",
+           "ENV_IDS", "__version__"]
+
+try:
+    __version__ = version("dwo-env")
+except PackageNotFoundError:  # a source checkout that was never installed
+    __version__ = "0+unknown"
 
 ENV_ID = "DoubleWell-v0"
+
+#: registered env id -> its default keyword arguments
+ENV_IDS = {
+    "DoubleWell-v0": {"task": "suppress"},
+    "DoubleWellSuppress-v0": {"task": "suppress"},
+    "DoubleWellJump-v0": {"task": "jump"},
+}
 
 _LAZY = {
     "simulate": ("dwo_env.dynamics", "simulate"),
@@ -32,13 +53,15 @@ def __getattr__(name):
 def _register():
     from gymnasium.envs.registration import register, registry
 
-    if ENV_ID not in registry:
-        register(
-            id=ENV_ID,
-            entry_point="dwo_env.env:DoubleWellEnv",
-            vector_entry_point="dwo_env.vector_env:DoubleWellVectorEnv",
-            max_episode_steps=2000,  # = max_periods (100) * control_steps_per_period (20)
-        )
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id not in registry:
+            # no max_episode_steps: the env truncates itself at max_periods (one source of truth)
+            register(
+                id=env_id,
+                entry_point="dwo_env.env:DoubleWellEnv",
+                vector_entry_point="dwo_env.vector_env:DoubleWellVectorEnv",
+                kwargs=dict(kwargs),
+            )
 
 
 _register()

@@ -1,7 +1,10 @@
-# rl-zoo3 style: keyed by env id; env_kwargs map 1:1 to DoubleWell-v0's arguments.
+# rl-zoo3 format, keyed by registered env ids (import dwo_env registers them); env_kwargs map 1:1
+# to the env's arguments. agents/train.py reads DoubleWell-v0 for task suppress and
+# DoubleWellJump-v0 for task jump; rl-zoo3 reads this file with
+#   python -m rl_zoo3.train --algo ppo --env DoubleWellJump-v0 --gym-packages dwo_env -conf agents/hyperparams/ppo.yml
 # suppress: chaotic open loop at mu = 0.24; effort_weight 3 and gamma 0.995 found by a small
 # search (effort 0.5: RMS 0.012; 3: 0.0072 at gamma 0.99, 0.0065 at 0.995; 10: no regularization)
-DoubleWell-v0:
+DoubleWell-v0: &suppress
   n_envs: 16
   n_timesteps: !!float 4e6
   policy: 'MlpPolicy'
@@ -24,7 +27,9 @@ DoubleWell-v0:
 
 # jump: without gSDE PPO finds only the trap of leaning on the barrier; state-dependent
 # exploration (gSDE) with the energy-based Melnikov shaping (weight 5) finds the energy pump
-DoubleWell-v0-jump:
+DoubleWellSuppress-v0: *suppress
+
+DoubleWellJump-v0:
   n_envs: 16
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'

@@ -1,7 +1,10 @@
-# rl-zoo3 style: keyed by env id; env_kwargs map 1:1 to DoubleWell-v0's arguments.
+# rl-zoo3 format, keyed by registered env ids (import dwo_env registers them); env_kwargs map 1:1
+# to the env's arguments. agents/train.py reads DoubleWell-v0 for task suppress and
+# DoubleWellJump-v0 for task jump; rl-zoo3 reads this file with
+#   python -m rl_zoo3.train --algo sac --env DoubleWellJump-v0 --gym-packages dwo_env -conf agents/hyperparams/sac.yml
 # SAC on the native vector env: 16 envs, one gradient step per vector step (16 transitions),
 # so a run is limited by the updates (~2-3k env steps/s here), not by the env.
-DoubleWell-v0:
+DoubleWell-v0: &suppress
   n_envs: 16
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -21,7 +24,9 @@ DoubleWell-v0:
     max_periods: 50
     effort_weight: 3.0
 
-DoubleWell-v0-jump:
+DoubleWellSuppress-v0: *suppress
+
+DoubleWellJump-v0:
   n_envs: 16
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'

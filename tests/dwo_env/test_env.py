@@ -19,7 +19,8 @@ def test_registered_and_reachable_by_module_prefix():
     assert isinstance(env.unwrapped, DoubleWellEnv)
     from dwo_env.env import DEFAULT_STEPS
 
-    assert gym.spec("DoubleWell-v0").max_episode_steps == DEFAULT_STEPS == 2000
+    assert DEFAULT_STEPS == 2000  # max_periods (100) * control_steps_per_period (20)
+    assert gym.spec("DoubleWell-v0").max_episode_steps is None  # the env truncates itself
 
 
 def test_gymnasium_check_env_no_warnings(task):
