@@ -1,8 +1,6 @@
-"""End-to-end pipeline checks: short training runs, reload, rl-zoo3 entry point."""
+"""End-to-end pipeline checks: short training runs, reload (rl-zoo3: tests/agents/test_rlzoo.py)."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -57,15 +55,6 @@ def test_sac_short_run(tmp_path):
                 hyperparams={"learning_starts": 100, "n_envs": 2}, env_kwargs={"max_periods": 2},
                 progress_bar=False)
     assert (run / "model.zip").exists()
-
-
-def test_rl_zoo3_entry_point(tmp_path):
-    pytest.importorskip("rl_zoo3")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "DoubleWell-v0",
-           "--gym-packages", "dwo_env", "-n", "300", "--eval-freq", "-1", "-f", str(tmp_path), "--seed", "0"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert (tmp_path / "ppo" / "DoubleWell-v0_1" / "DoubleWell-v0.zip").exists()
 
 
 def test_widen_inputs_keeps_the_policy_on_old_columns():
