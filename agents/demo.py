@@ -20,15 +20,12 @@ import time
 
 
 def phase_portraits(out: str, periods: int = 1000):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from analysis._mpl import subplots
 
     from dwo_env import OscillatorParams, simulate
 
     steps = 200
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, axes = subplots(1, 2, figsize=(11, 4.5))
     for ax, mu, color in zip(axes, (0.05, 0.24), ("C0", "C3")):
         P = OscillatorParams(mu=mu)
         T = P.period
@@ -46,7 +43,6 @@ def phase_portraits(out: str, periods: int = 1000):
     fig.tight_layout()
     path = os.path.join(out, "phase_portrait_poincare.png")
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     print(f"wrote {path}")
 
 

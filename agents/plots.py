@@ -8,14 +8,11 @@ def plot_comparison(results, path, periods_shown: float = 30.0):
 
     Uses the first recorded trajectory of each result (``EvalResult.traces``).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from analysis._mpl import subplots
     import numpy as np
 
     n = len(results)
-    fig, axes = plt.subplots(3, n, figsize=(3.6 * n, 8.5), squeeze=False)
+    fig, axes = subplots(3, n, figsize=(3.6 * n, 8.5), squeeze=False)
     for j, r in enumerate(results):
         tr = r.traces
         t, x, v, u = tr["t"][:, 0], tr["x"][:, 0], tr["v"][:, 0], tr["u"][:, 0]
@@ -34,5 +31,4 @@ def plot_comparison(results, path, periods_shown: float = 30.0):
         axes[2, j].set(xlabel="t", ylabel="u", title=f"RMS |u| = {rms:.4f} (whole horizon)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

@@ -65,6 +65,42 @@ class BifurcationDiagram:
         xs = self.x if last is None else self.x[-int(last):]
         return np.broadcast_to(self.values, xs.shape).ravel(), xs.ravel()
 
+    def plot(self, ax=None, *, last: int | None = None, envelope: bool = True, **kwargs):
+        """Draw the diagram: the section's x against the swept value (the paper's Fig. 5b).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw; by default a new figure that does not involve pyplot (so a
+            notebook's backend is left alone: show it with ``ax.figure`` or save it with
+            ``ax.figure.savefig``).
+        last : int, optional
+            Only the last ``last`` samples of each value (as :meth:`points`).
+        envelope : bool
+            Also draw ``x_min`` and ``x_max`` (the attractor's size) as lines.
+        **kwargs
+            Passed to ``ax.plot`` for the points (default black pixels, ``","``).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from ._mpl import axes
+
+        ax = axes(ax)
+        m, x = self.points(last)
+        style = {"marker": ",", "linestyle": "none", "color": "k", "alpha": 0.6, **kwargs}
+        ax.plot(m, x, **style)
+        if envelope:
+            ax.plot(self.values, self.x_max, "-", color="C3", lw=1.0, label="x_max")
+            ax.plot(self.values, self.x_min, "-", color="C2", lw=1.0, label="x_min")
+            ax.legend(fontsize=8, loc="upper left")
+        ax.set_xlabel(self.name)
+        ax.set_ylabel(f"x (section, omega*t = {self.phase:.3g} mod 2*pi)")
+        if len(self.values) > 1:
+            ax.set_xlim(float(np.min(self.values)), float(np.max(self.values)))
+        return ax
+
 
 def _sweep(params, name, values, x0, v0, transient_periods, periods, steps_per_period, *, phase,
            lyapunov, strobe, d0, renorm_every, progress, parallel, desc):

@@ -13,6 +13,7 @@ before it, which is not committed to the trajectory. Time starts at t0 = 0.
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,7 +22,39 @@ from dwo_env.params import OscillatorParams
 from . import _kernels as K
 from .policies import ControlSettings, as_policy
 
-__all__ = ["poincare_section", "orbit", "Orbit"]
+__all__ = ["poincare_section", "orbit", "Orbit", "PoincareSection"]
+
+
+class PoincareSection(NamedTuple):
+    """The samples of :func:`poincare_section`: a pair ``(x, v)`` (it unpacks as one) with a
+    :meth:`plot` method."""
+
+    x: np.ndarray
+    v: np.ndarray
+
+    def plot(self, ax=None, **kwargs):
+        """Scatter the section in the (x, v) plane (the paper's Fig. 6d).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw; by default a new figure that does not involve pyplot (a notebook's
+            backend is left alone; ``ax.figure.savefig`` saves it).
+        **kwargs
+            Passed to ``ax.plot`` (default small black dots).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from ._mpl import axes
+
+        ax = axes(ax, figsize=(5.5, 4.5))
+        style = {"marker": ".", "markersize": 1.5, "linestyle": "none", "color": "k", **kwargs}
+        ax.plot(np.ravel(self.x), np.ravel(self.v), **style)
+        ax.set_xlabel("x")
+        ax.set_ylabel("v")
+        return ax
 
 
 def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, periods: int, *,
@@ -53,8 +86,9 @@ def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, p
 
     Returns
     -------
-    x, v : ndarray
-        Shape ``(periods,)`` for a scalar initial condition, ``(periods, n)`` for arrays.
+    PoincareSection
+        The pair ``x, v`` (ndarrays of shape ``(periods,)`` for a scalar initial condition,
+        ``(periods, n)`` for arrays) with a ``plot()`` method.
     """
     K.check_params(params)
     tr, n, spp, _ = K.check_schedule(transient_periods, periods, steps_per_period)
@@ -73,8 +107,8 @@ def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, p
                            progress=progress, desc="poincare_section (closed loop)")
     K.warn_non_finite(run.x + run.v, "trajectories")
     if scalar:
-        return run.sx[:, 0].copy(), run.sv[:, 0].copy()
-    return run.sx, run.sv
+        return PoincareSection(run.sx[:, 0].copy(), run.sv[:, 0].copy())
+    return PoincareSection(run.sx, run.sv)
 
 
 @dataclasses.dataclass
@@ -90,6 +124,28 @@ class Orbit:
     v: np.ndarray
     u: np.ndarray
     period: float
+
+    def plot(self, ax=None, **kwargs):
+        """Draw the phase portrait (x, v) of the orbit (the paper's Fig. 6b-c).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw; by default a new pyplot-free figure (as :meth:`PoincareSection.plot`).
+        **kwargs
+            Passed to ``ax.plot`` (default a thin grey line).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from ._mpl import axes
+
+        ax = axes(ax, figsize=(5.5, 4.5))
+        ax.plot(self.x, self.v, **{"color": "0.4", "lw": 0.5, **kwargs})
+        ax.set_xlabel("x")
+        ax.set_ylabel("v")
+        return ax
 
 
 def orbit(params: OscillatorParams, x0: float, v0: float, transient_periods: int, periods: int, *,

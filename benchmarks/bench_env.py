@@ -7,7 +7,8 @@ with its default wrappers, same loop, same pre-drawn actions); the native vector
 at N = 16, 256, 4096 vs ``gym.make_vec(..., vectorization_mode="sync")`` of DoubleWell-v0, vs
 EnvPool's Pendulum-v1 (when EnvPool is installed) and vs the raw batched RK4 kernel (the ceiling:
 10 RK4 steps per env step); at N = 256 also the domain-randomized vector env (per-env
-parameters drawn at each reset) against the fixed-parameter one. Medians of ``--repeats`` runs; the two cores here are shared and noisy.
+parameters drawn at each reset) against the fixed-parameter one; ``render()`` frames/s in
+``rgb_array`` mode against the 30 frames/s target. Medians of ``--repeats`` runs; the two cores here are shared and noisy.
 """
 
 from __future__ import annotations
@@ -46,6 +47,25 @@ def single_env_step_us(env_id, n_steps, repeats, **kw):
 
     run()  # warm-up (compilation, passive checker)
     return _median_time(run, repeats) / n_steps * 1e6
+
+
+def render_fps(n_frames, repeats):
+    """Frames/s of ``step`` + ``render()`` of DoubleWell-v0 in ``rgb_array`` mode (320x320)."""
+    import gymnasium as gym
+
+    env = gym.make("DoubleWell-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).uniform(-1, 1, size=(n_frames, 1)).astype(np.float32)
+
+    def run():
+        for a in acts:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+            env.render()
+
+    run()  # warm-up: the figure and the glyph cache are built once
+    return n_frames / _median_time(run, repeats)
 
 
 def vector_steps_per_s(make, N, n_steps, repeats, act_scale=1.0):
@@ -100,6 +120,9 @@ def main(argv=None):
     t_pe = single_env_step_us("Pendulum-v1", 20000 // q, R)
     rows.append(("single env step (us)", "DoubleWell-v0", f"{t_dw:.2f}", "Pendulum-v1", f"{t_pe:.2f}",
                  f"{t_dw / t_pe:.2f}x time (target <= 0.3)"))
+    fps = render_fps(max(20, 300 // q), max(3, R // 2))
+    rows.append(("render rgb_array (frames/s)", "DoubleWell-v0 step+render", f"{fps:.0f}",
+                 "target", "30", f"{fps / 30:.1f}x target (>= 1)"))
     try:
         import envpool
     except ImportError:

@@ -170,13 +170,10 @@ def _draw_f(ax, d):
 
 
 def plot(d: dict, out: pathlib.Path) -> list[pathlib.Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .._mpl import subplots
 
     files = []
-    fig, axs = plt.subplots(3, 2, figsize=(11, 13))
+    fig, axs = subplots(3, 2, figsize=(11, 13))
     _draw_ad(axs[:2].ravel(), d["ad"])
     _draw_e(axs[2, 0], d["e"])
     _draw_f(axs[2, 1], d)
@@ -186,21 +183,18 @@ def plot(d: dict, out: pathlib.Path) -> list[pathlib.Path]:
     fig.tight_layout()
     files.append(out / "fig4.png")
     fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
 
-    fig, axs = plt.subplots(2, 2, figsize=(11, 8.5))
+    fig, axs = subplots(2, 2, figsize=(11, 8.5))
     _draw_ad(axs.ravel(), d["ad"])
     fig.tight_layout()
     files.append(out / "fig4_ad.png")
     fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
     for name, draw in (("fig4_e.png", lambda ax: _draw_e(ax, d["e"])), ("fig4_f.png", lambda ax: _draw_f(ax, d))):
-        fig, ax = plt.subplots(figsize=(6.5, 4.8))
+        fig, ax = subplots(figsize=(6.5, 4.8))
         draw(ax)
         fig.tight_layout()
         files.append(out / name)
         fig.savefig(files[-1], dpi=110)
-        plt.close(fig)
     return files
 
 

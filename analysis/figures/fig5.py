@@ -92,13 +92,10 @@ def summary(d) -> str:
 
 
 def plot(d, out: pathlib.Path, n_plot: int = N_PLOT) -> list[pathlib.Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .._mpl import subplots
 
     mu, lam = d.values, d.lam
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(8, 8), sharex=True)
     for a, b in PAPER_WINDOWS:
         ax1.axvspan(a, b, color="C1", alpha=0.15, lw=0)
         ax2.axvspan(a, b, color="C1", alpha=0.10, lw=0)
@@ -126,7 +123,6 @@ def plot(d, out: pathlib.Path, n_plot: int = N_PLOT) -> list[pathlib.Path]:
     fig.tight_layout()
     f = out / "fig5.png"
     fig.savefig(f, dpi=120)
-    plt.close(fig)
     return [f]
 
 

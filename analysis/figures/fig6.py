@@ -87,12 +87,9 @@ def summary(d) -> str:
 
 
 def plot(d, out: pathlib.Path) -> list[pathlib.Path]:
-    import matplotlib
+    from .._mpl import subplots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axs = plt.subplots(2, 2, figsize=(11, 9.5))
+    fig, axs = subplots(2, 2, figsize=(11, 9.5))
     ax = axs[0, 0]
     if d["melnikov"] is not None:
         ax.semilogy(OMEGA, d["melnikov"], "-", color="C0", label=r"$\mu_c/\alpha$ (Melnikov)")
@@ -132,7 +129,6 @@ def plot(d, out: pathlib.Path) -> list[pathlib.Path]:
     fig.tight_layout()
     f = out / "fig6.png"
     fig.savefig(f, dpi=120)
-    plt.close(fig)
     return [f]
 
 

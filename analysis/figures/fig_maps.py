@@ -74,13 +74,10 @@ def summary(ds, name: str) -> str:
 
 
 def plot(a, b, out: pathlib.Path) -> list[pathlib.Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .._mpl import subplots
 
     files = []
-    fig, axs = plt.subplots(1, 2, figsize=(12.5, 5))
+    fig, axs = subplots(1, 2, figsize=(12.5, 5))
     # colours saturate below -0.5: the strongly contracting points at mu ~ 0 (finite-time
     # convergence to rest, p < 1) would otherwise squeeze the scale
     plot_map(a, "lyapunov", ax=axs[0], vmin=max(-0.5, float(a.lyapunov.min())))
@@ -96,10 +93,9 @@ def plot(a, b, out: pathlib.Path) -> list[pathlib.Path]:
     fig.tight_layout()
     f = out / "fig_maps_mu_omega.png"
     fig.savefig(f, dpi=130)
-    plt.close(fig)
     files.append(f)
 
-    fig, axs = plt.subplots(1, 2, figsize=(12.5, 5))
+    fig, axs = subplots(1, 2, figsize=(12.5, 5))
     plot_map(b, "lyapunov", ax=axs[0])
     axs[0].set_title(r"(a) $\lambda_1$ (per unit time)")
     plot_map(b, "zero_one", ax=axs[1], vmin=0, vmax=1)
@@ -115,7 +111,6 @@ def plot(a, b, out: pathlib.Path) -> list[pathlib.Path]:
     fig.tight_layout()
     f = out / "fig_maps_p_q.png"
     fig.savefig(f, dpi=130)
-    plt.close(fig)
     files.append(f)
     return files
 
