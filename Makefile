@@ -9,7 +9,8 @@ STAMP  := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	# torch first, pinned: the CPU wheel; an open range would pull a multi-GB CUDA build
+	# torch first, pinned to the CPU wheel (the package itself does not pin torch: it comes with
+	# stable-baselines3, whose open range would pull a multi-GB CUDA build); the only torch pin
 	$(PY) -m pip install -q torch==2.13.0
 	$(PY) -m pip install -q -e ".[agents,dev,dist]"
 	touch $(STAMP)

@@ -146,15 +146,31 @@ def cmd_evaluate(args):
 
 
 def cmd_figures(args):
+    # analysis.figures ships in the wheel: the figures are recomputed from scratch (fig5's sweep
+    # takes minutes), nothing is read from a checkout
     from analysis.figures.__main__ import main as figures_main
 
     figures_main(["--out", args.out])
+    print(f"figures written to {Path(args.out).resolve()}")
+
+
+def _benchmarks_dir() -> Path | None:
+    """benchmarks/ of a source checkout: the current directory's, else the one next to the
+    installed package (an editable install); None from a wheel run outside a checkout."""
+    for root in (Path.cwd() / "benchmarks", Path(__file__).resolve().parents[1] / "benchmarks"):
+        if any(root.glob("bench_*.py")):
+            return root
+    return None
 
 
 def cmd_bench(args):
     import runpy
 
-    root = Path(__file__).resolve().parents[1] / "benchmarks"
+    root = _benchmarks_dir()
+    if root is None:
+        raise SystemExit("dwo bench runs the scripts benchmarks/bench_*.py of a source checkout, which "
+                         "the wheel does not ship: run `dwo bench` (or `python benchmarks/bench_env.py`) "
+                         "from the root of a dwo-env checkout")
     for script in sorted(root.glob("bench_*.py")):
         print(f"== {script.name}")
         sys.argv = [str(script)]

@@ -15,17 +15,12 @@ Heavy modules (numba kernels, the env classes) load on first use.
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 
+from ._version import __version__
 from .params import OscillatorParams
 
 __all__ = ["OscillatorParams", "simulate", "DoubleWellEnv", "DoubleWellVectorEnv", "ENV_ID",
            "ENV_IDS", "__version__"]
-
-try:
-    __version__ = version("dwo-env")
-except PackageNotFoundError:  # a source checkout that was never installed
-    __version__ = "0+unknown"
 
 ENV_ID = "DoubleWell-v0"
 
