@@ -305,7 +305,7 @@ def _option_array(options, name, default, idx, N):
 
 
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, render_mode: str | None = None,
-                     **env_kwargs):
+                     info_keys=None, **env_kwargs):
     """An SB3 ``VecEnv`` of ``num_envs`` DoubleWell-v0 copies stepped by the batched kernel.
 
     It behaves as SB3's ``DummyVecEnv`` over ``gym.make("DoubleWell-v0", **env_kwargs)`` single
@@ -337,6 +337,11 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, render_mode: st
         Env ``i`` is seeded ``seed + i`` at the first reset (SB3's ``VecEnv.seed`` convention).
     render_mode : {None, "rgb_array"}
         ``"rgb_array"`` keeps each env's trail for ``get_images``.
+    info_keys : sequence of str, optional
+        Only these of the env's info keys go into ``infos`` (``()``: none, only SB3's own
+        ``TimeLimit.truncated`` and ``terminal_observation``); default all. Building the
+        per-env dicts costs about as much as the batched step itself (~10 us per env), so a
+        training loop that reads no info key can pass ``()``.
     **env_kwargs
         :class:`~dwo_env.env.DoubleWellEnv`'s arguments (plus ``max_episode_steps``, a step limit
         below ``max_periods``).
@@ -345,6 +350,10 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, render_mode: st
 
     from .env import TRAIL_LENGTH, DoubleWellEnv, PhasePlaneRenderer
 
+    if info_keys is not None:
+        if isinstance(info_keys, str) or not all(isinstance(k, str) for k in info_keys):
+            raise ValueError(f"info_keys={info_keys!r} must be a sequence of info key names (or None: all)")
+        info_keys = frozenset(info_keys)
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"render_mode={render_mode!r}: allowed None or 'rgb_array' (the batched env "
                          "draws frames off-screen; for a window use DoubleWellEnv(render_mode='human'))")
@@ -372,15 +381,25 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, render_mode: st
         # ---------------------------------------------------------------- infos
         def _rows(self, infos: dict) -> list[dict]:
             """Per-env dicts of the vector env's info arrays (masked keys only where set)."""
-            out = [{} for _ in range(self.num_envs)]
+            full, partial = {}, []
             for key, val in infos.items():
                 if key.startswith("_") or key in ("final_obs", "final_info"):
                     continue
+                if info_keys is not None and key not in info_keys:
+                    continue
                 mask = infos.get("_" + key)
-                for i in range(self.num_envs):
-                    if mask is None or mask[i]:
-                        item = val[i]
-                        out[i][key] = item.item() if isinstance(item, np.generic) else item
+                # tolist: Python scalars, as a single env's info holds
+                if mask is None or mask.all():
+                    full[key] = val.tolist()
+                else:
+                    partial.append((key, val, mask))
+            keys = list(full)
+            out = [dict(zip(keys, row)) for row in zip(*full.values())] if full else \
+                [{} for _ in range(self.num_envs)]
+            for key, val, mask in partial:
+                for i in np.flatnonzero(mask):
+                    item = val[i]
+                    out[i][key] = item.item() if isinstance(item, np.generic) else item
             return out
 
         def _record(self, infos: dict, idx=None):

@@ -140,3 +140,19 @@ def test_render_frames_and_video_recorder(tmp_path):
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
     with pytest.raises(ValueError, match="render_mode='human'"):
         make_sb3_vec_env(2, render_mode="human")
+
+
+def test_info_keys_selects_the_passed_keys():
+    venv = make_sb3_vec_env(2, seed=0, info_keys=("cost",), max_periods=1)
+    venv.reset()
+    assert all(set(i) == set() for i in venv.reset_infos)  # a reset has no cost
+    for k in range(20):
+        _, _, dones, infos = venv.step(np.zeros((2, 1), np.float32))
+        expected = {"cost", "TimeLimit.truncated"} | ({"terminal_observation"} if dones[0] else set())
+        assert set(infos[0]) == expected
+    assert dones.all()
+    bare = make_sb3_vec_env(2, seed=0, info_keys=())
+    bare.reset()
+    assert set(bare.step(np.zeros((2, 1), np.float32))[3][0]) == {"TimeLimit.truncated"}
+    with pytest.raises(ValueError, match="info_keys"):
+        make_sb3_vec_env(2, info_keys="cost")
