@@ -42,7 +42,7 @@ def _kv(items) -> dict:
 
 
 POLICY_NAMES = ("pretrained", "pretrained:NAME", "run:DIR", "runs:GLOB", "zero", "cancellation",
-                "pyragas", "pump", "pump-coast", "feedback", "NAME+coast")
+                "pyragas", "ogy", "ogy-all", "pump", "pump-coast", "feedback", "NAME+coast")
 
 
 def _check_horizon(ap, periods, transient):
@@ -176,7 +176,8 @@ def _tuned_pyragas() -> tuple[float, float]:
 
 
 def build_policies(names, task, env_kwargs):
-    """``[(label, policy, env_kwargs)]`` by name: pretrained, pretrained:NAME, zero, cancellation,
+    """``[(label, policy, env_kwargs)]`` by name: pretrained, pretrained:NAME, zero, cancellation, ogy,
+    ogy-all (the tuned OGY of agents/hyperparams/ogy.yml: one orbit or all UPOs of period <= 2),
     pyragas, pump, pump-coast, feedback, run:DIR (evaluated at its unshaped training point
     updated by ``env_kwargs``); a jump name with ``+coast`` appended is wrapped
     in :class:`~agents.controllers.CoastingHold`. ``pyragas`` uses the gains tuned for the shipped
@@ -231,6 +232,21 @@ def build_policies(names, task, env_kwargs):
             out.append(("energy pump", C.EnergyPump(P, u_max), env_kwargs))
         elif name == "pump-coast":
             out.append(("energy pump (coast)", C.EnergyPump(P, u_max, hold="coast"), env_kwargs))
+        elif name in ("ogy", "ogy-all"):
+            # the tuned OGY of agents/hyperparams/ogy.yml: one orbit, or every UPO of period <= 2
+            from .noninvasive import tuned_ogy
+
+            if task != "suppress":
+                raise SystemExit(f"{name!r} is a suppress controller")
+            which = "single" if name == "ogy" else "all_upos"
+            try:
+                ctrl = tuned_ogy(P, u_max, which, control_steps_per_period=st.control_steps_per_period,
+                                 substeps=st.substeps)
+            except ValueError as exc:
+                raise SystemExit(f"{name!r} at these parameters: {exc}") from None
+            label = (f"OGY (P{ctrl.orbit.period}, r={ctrl.radius}, R={ctrl.R:g})" if name == "ogy" else
+                     f"OGY, all {len(ctrl.locks)} UPOs (r={ctrl.locks[0].radius})")
+            out.append((label, ctrl, env_kwargs))
         elif name == "feedback":
             out.append(("linear feedback", C.LinearFeedback(P, u_max), env_kwargs))
         else:

@@ -5,10 +5,11 @@
 1. Simulates the paper's case (alpha=0.1, p=0.5, q=2.5, delta=-2, gamma=q, omega=1.1) at the
    regular point mu = 0.05 and the chaotic point mu = 0.24 and draws the phase portraits with
    their Poincare sections (``phase_portrait_poincare.png``).
-2. Loads the pretrained ``suppress`` agent (and the domain-randomized ``suppress_dr``) and
-   evaluates them at mu = 0.24 against the uncontrolled system and two baselines (Melnikov
-   cancellation, Pyragas delayed feedback): 32 initial
-   conditions, 500 forcing periods, closed-loop Lyapunov exponents and the 0-1 test. Prints the
+2. Loads the pretrained ``suppress`` agent (and the domain-randomized ``suppress_dr`` and the
+   non-invasive ``suppress_noninvasive``) and evaluates them at mu = 0.24 against the
+   uncontrolled system and three baselines (Melnikov cancellation, Pyragas delayed feedback,
+   tuned OGY): 32 initial conditions, 500 forcing periods, closed-loop Lyapunov exponents, the
+   0-1 test, the capture fraction and time, total effort and the steady-state force. Prints the
    table and writes ``evaluation.txt`` and ``comparison.png``.
 """
 
@@ -53,7 +54,8 @@ def agent_comparison(out: str, n: int = 32, periods: float = 500, seed: int = 10
     from .plots import plot_comparison
 
     kw = evaluation_kwargs(pretrained.env_kwargs("suppress"))
-    entries = build_policies(["pretrained", "pretrained:suppress_dr", "zero", "cancellation", "pyragas"],
+    entries = build_policies(["pretrained", "pretrained:suppress_dr", "pretrained:suppress_noninvasive",
+                              "zero", "cancellation", "pyragas", "ogy"],
                              "suppress", kw)
     mu = entries[0][2].get("mu", 0.24)
     results = []
