@@ -23,12 +23,25 @@ def test_simulate_shapes_and_ends():
 
 
 def test_simulate_t0_shifts_forcing():
-    P = OscillatorParams(mu=0.3)
+    # smooth field (p = 1): RK4 at dt = 0.01 is accurate to ~1e-9 over two time units
+    P = OscillatorParams(mu=0.3, p=1.0, q=4.0)
     t, x, v = simulate(P, 0.2, 0.0, t_end=3.0, dt=0.01, t0=1.0)
     assert t[0] == 1.0 and t[-1] == 3.0
-    # same trajectory as integrating with the forcing phase shifted
+    # the forcing is mu*cos(omega*t) at the absolute time t: the same as the reference solution
+    # of the ODE started at t = 1 ...
+    A = P.as_array()
+    sol = solve_ivp(lambda tt, y: d.double_well_rhs_numpy(tt, y, A), (1.0, 3.0), [0.2, 0.0],
+                    method="DOP853", rtol=1e-12, atol=1e-12)
+    assert abs(x[-1] - sol.y[0, -1]) < 1e-8 and abs(v[-1] - sol.y[1, -1]) < 1e-8
+    # ... and bitwise the RK4 steps taken from t = 1 + k*dt
+    pm, qm = d.modes(A)
+    xs, vs = 0.2, 0.0
+    for k in range(200):
+        xs, vs = d.rk4_step(1.0 + k * 0.01, xs, vs, 0.0, 0.01, A, pm, qm)
+    assert (xs, vs) == (x[-1], v[-1])
+    # while starting at t = 0 (another forcing phase) gives another trajectory
     _, x2, _ = simulate(P, 0.2, 0.0, t_end=2.0, dt=0.01)
-    assert abs(x[-1] - x2[-1]) > 1e-6
+    assert abs(x[-1] - x2[-1]) > 1e-3
 
 
 @pytest.mark.parametrize("kw,match", [({"dt": 0.0}, "dt"), ({"dt": -0.1}, "dt"), ({"t_end": -1.0}, "t_end"),
@@ -106,9 +119,21 @@ def test_homoclinic_excursion_reaches_x_max(q, gamma, delta):
 
 
 def test_dry_friction_p0_is_finite_and_stops():
+    # Coulomb friction alpha*sgn(v) stops the motion in finite time, at a point where the
+    # static friction alpha holds the restoring force. With sgn(0) = 0 fixed-step RK4 then
+    # chatters about v = 0 at the scale alpha*dt instead of sticking exactly.
     P = OscillatorParams(p=0.0, alpha=0.5, mu=0.0)
-    _, x, v = simulate(P, 0.7, 0.0, 30.0, 0.001)
+    dt = 0.001
+    t, x, v = simulate(P, 1.2, 0.0, 30.0, dt)
     assert np.isfinite(x).all() and np.isfinite(v).all()
+    assert np.abs(v[t < 5]).max() > 0.2  # it moves first (peak |v| 0.27)
+    rest = t > 5.0
+    assert np.abs(v[rest]).max() < 2 * P.alpha * dt  # then it has stopped ...
+    assert np.ptp(x[rest]) < 5e-3  # ... in one place
+    x_rest = x[-1]
+    restoring = P.delta * x_rest + P.gamma * np.copysign(abs(x_rest) ** (P.q - 1), x_rest)
+    assert abs(restoring) < P.alpha  # inside the stick band
+    assert abs(x_rest - P.well_bottom) > 1e-2  # not at the well bottom: friction holds it
 
 
 def test_no_nan_for_fractional_damping_at_rest():
@@ -130,7 +155,10 @@ def test_power_modes_match_generic_pow(p, q):
         np.testing.assert_allclose(slow, ref, rtol=1e-14, atol=1e-15)
 
 
-@pytest.mark.parametrize("p,q", [(0.5, 2.5), (1.0, 4.0), (0.37, 2.8)])
+# every specialised (SIMD) power-mode pair: p in {0.5, 1, 2} x q in {2.5, 3, 4}, and (1, 2);
+# then the generic pow kernel (p = 0.37, q = 2.8)
+@pytest.mark.parametrize("p,q", [(p, q) for p in (0.5, 1.0, 2.0) for q in (2.5, 3.0, 4.0)]
+                         + [(1.0, 2.0), (0.37, 2.8)])
 def test_batched_kernel_matches_scalar_bitwise(p, q):
     P = OscillatorParams(p=p, q=q).as_array()
     pm, qm = d.modes(P)
@@ -151,7 +179,6 @@ def test_batched_kernel_matches_scalar_bitwise(p, q):
         for _ in range(7):
             xi, vi, ci, si = d._rk4(xi, vi, ci, si, u[i], h, ch, sh, P[0], P[1], P[2] - 1, P[3], P[4], P[5], pm, qm)
         assert xi == xb[i] and vi == vb[i] and ci == cb[i] and si == sb[i]
-    assert d.batch_kernel(0, 0) is not d.batch_kernel(2, 4)
 
 
 def test_rk4_step_agrees_with_integrate():

@@ -29,11 +29,13 @@ def test_vector_matches_single_envs_bitwise(task, mu):
         assert inf["x"] == info_v["x"][i]
     np.testing.assert_array_equal(obs_v, np.array(obs_s))
     done = np.zeros(N, bool)
+    resets = 0
     for k in range(steps):
         ov, rv, tv, trv, iv = venv.step(actions[k])
         for i, e in enumerate(singles):
             if done[i]:  # next-step autoreset: the single env is reset from its own RNG stream
                 o, inf = e.reset()
+                resets += 1
                 r, te, tr = 0.0, False, False
             else:
                 o, r, te, tr, inf = e.step(actions[k, i])
@@ -42,7 +44,9 @@ def test_vector_matches_single_envs_bitwise(task, mu):
             assert iv["x"][i] == inf["x"] and iv["v"][i] == inf["v"] and iv["t"][i] == inf["t"]
             assert iv["energy"][i] == inf["energy"] and iv["u"][i] == inf.get("u", 0.0)
             done[i] = te or tr
-    assert trv.any() or done.any() or True
+    # the comparison covered autoresets: 200 steps are 2.5 episodes of 80 steps (or fewer, on
+    # termination), so every env was reset at least twice
+    assert resets >= 2 * N
 
 
 def test_same_step_autoreset_reports_final_obs():
@@ -83,16 +87,101 @@ def test_vector_reset_options_and_seeds():
     np.testing.assert_array_equal(a, b)
 
 
-def test_sb3_adapter_runs_ppo_and_passes_vecenv_checks():
+def test_native_vector_env_matches_gymnasium_sync_vector_env():
+    # against Gymnasium's SyncVectorEnv over gym.make'd single envs (TimeLimit, OrderEnforcing,
+    # PassiveEnvChecker wrappers), compared with Gymnasium's data_equivalence (its
+    # check_environments_match does not take vector envs): same spaces, and with the same seed
+    # and random actions the same observations, rewards, terminations, truncations and info
+    # values, over several autoresets (next-step mode in both)
+    from gymnasium.utils.env_checker import data_equivalence
+
+    kw = dict(task="jump", mu=0.24, max_periods=2, max_episode_steps=40)
+    native = gym.make_vec("DoubleWell-v0", num_envs=4, vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec("DoubleWell-v0", num_envs=4, vectorization_mode="sync", **kw)
+    assert isinstance(native, DoubleWellVectorEnv) and not isinstance(sync, DoubleWellVectorEnv)
+    assert native.action_space == sync.action_space
+    assert native.observation_space == sync.observation_space
+    native.action_space.seed(7)
+    (oa, ia), (ob, ib) = native.reset(seed=7), sync.reset(seed=7)
+    assert data_equivalence(oa, ob)
+    ends = 0
+    for step in range(150):
+        act = native.action_space.sample()
+        a, b = native.step(act), sync.step(act)
+        for name, xa, xb in zip(("obs", "reward", "terminated", "truncated"), a[:4], b[:4]):
+            assert data_equivalence(xa, xb, exact=True), (step, name, xa, xb)
+        # every info value of the sync env, where its mask is set, is the native env's
+        # (the native env reports "cost" in reset rows too, where the sync env has none)
+        keys = [k for k in b[4] if not k.startswith("_")]
+        assert {"x", "v", "t", "u", "energy", "well", "target_well"} <= set(keys)
+        for key in keys:
+            m = b[4]["_" + key]
+            np.testing.assert_array_equal(a[4][key][m], b[4][key][m], err_msg=f"{key} at step {step}")
+        ends += int((a[2] | a[3]).sum())
+    assert ends >= 4 * 3  # 150 steps: at least three 40-step episodes ended in every env
+
+
+def _check_vector_env(venv, steps=60, seed=0):
+    """The checks of Gymnasium's vector-env tests (tests/vector/test_vector_env.py) on ``venv``:
+    batched spaces, reset/step return types, dtypes and shapes, observations in the space, info
+    values with their ``_key`` masks, seeded determinism."""
+    N = venv.num_envs
+    assert venv.observation_space.shape == (N,) + venv.single_observation_space.shape
+    assert venv.action_space.shape == (N,) + venv.single_action_space.shape
+    venv.action_space.seed(seed)
+    obs, infos = venv.reset(seed=seed)
+    assert isinstance(infos, dict) and obs.dtype == venv.single_observation_space.dtype
+    assert venv.observation_space.contains(obs)
+    trace = [obs]
+    for _ in range(steps):
+        obs, r, term, trunc, infos = venv.step(venv.action_space.sample())
+        assert venv.observation_space.contains(obs), obs
+        assert r.shape == term.shape == trunc.shape == (N,)
+        assert np.issubdtype(r.dtype, np.floating) and np.isfinite(r).all()
+        assert term.dtype == bool and trunc.dtype == bool
+        for key, val in infos.items():
+            if key.startswith("_") or isinstance(val, dict):
+                continue
+            assert len(val) == N and infos["_" + key].dtype == bool, key
+        trace.append(obs)
+    venv.action_space.seed(seed)
+    obs, _ = venv.reset(seed=seed)
+    np.testing.assert_array_equal(obs, trace[0])
+    for k in range(steps):
+        obs = venv.step(venv.action_space.sample())[0]
+        np.testing.assert_array_equal(obs, trace[k + 1])
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("task", ["suppress", "jump"])
+def test_native_vector_env_passes_vector_env_checks(task, mode):
+    # max_periods=1: episodes of 20 steps, so the 60 checked steps include autoresets
+    _check_vector_env(DoubleWellVectorEnv(3, task, autoreset_mode=mode, max_periods=1, mu=0.24))
+
+
+def test_sb3_adapter_trains_ppo_under_vec_check_nan():
+    # SB3 has no VecEnv checker; VecCheckNan is its runtime check (raises on a NaN/inf
+    # observation, reward or action); SB3's check_env on the single env is in test_env.py
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecEnv
+    from stable_baselines3.common.vec_env import VecCheckNan, VecEnv
 
     venv = make_sb3_vec_env(num_envs=4, seed=0, max_periods=2)
     assert isinstance(venv, VecEnv)
-    obs = venv.reset()
-    assert obs.shape == (4, 6)
+    assert venv.observation_space == venv.venv.single_observation_space
+    assert venv.action_space == venv.venv.single_action_space
+    checked = VecCheckNan(venv, raise_exception=True)
+    obs = checked.reset()
+    assert obs.shape == (4, 6) and venv.observation_space.contains(obs[0])
+    n_done = 0
     for _ in range(45):
-        obs, r, dones, infos = venv.step(np.zeros((4, 1), np.float32))
+        obs, r, dones, infos = checked.step(np.zeros((4, 1), np.float32))
+        assert r.shape == (4,) and dones.shape == (4,) and len(infos) == 4
+        assert all(venv.observation_space.contains(o) for o in obs)
+        n_done += int(dones.sum())
     assert r.dtype == np.float32 and dones.dtype == bool
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    assert n_done == 4  # each env's 40-step episode ended once
+    model = PPO("MlpPolicy", checked, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(256)
+    assert model.num_timesteps == 256
+    with pytest.raises(ValueError, match="found nan in actions"):  # the check is live
+        checked.step(np.full((4, 1), np.nan, np.float32))
