@@ -211,16 +211,29 @@ def test_render_rgb_array_headless():
     env.close()
 
 
-def test_render_human_headless(monkeypatch):
+def test_render_human_draws_the_state_and_paces_at_render_fps(monkeypatch):
     import matplotlib
 
     matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     env = gym.make("DoubleWell-v0", render_mode="human")
     env.reset(seed=0)
-    _, _, _, _, _ = env.step(np.zeros(1, np.float32))
+    _, _, _, _, info = env.step(np.zeros(1, np.float32))
+    fig = env.unwrapped._fig
+    assert fig is not None and plt.fignum_exists(fig.number)  # a pyplot window
+    (ax,) = fig.axes
+    marker = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    assert len(marker) == 1  # the current state, as returned in info
+    np.testing.assert_array_equal(marker[0].get_xydata(), [[info["x"], info["v"]]])
+    # on an interactive backend each frame waits 1/render_fps
+    pauses = []
+    monkeypatch.setattr(matplotlib, "get_backend", lambda: "TkAgg")
+    monkeypatch.setattr(plt, "pause", pauses.append)
     assert env.render() is None
+    assert pauses == [1.0 / DoubleWellEnv.metadata["render_fps"]]
     env.close()
-    assert DoubleWellEnv.metadata["render_fps"] > 0
+    assert not plt.fignum_exists(fig.number)
 
 
 def test_info_carries_melnikov_scales():
@@ -264,11 +277,13 @@ def test_shaping_is_potential_based(task):
     plain.reset(seed=3)
     shaped.reset(seed=3)
     diff = 0.0
+    max_step_diff = 0.0
     for a in acts:
         _, r0, *_ , i0 = plain.step(a)
         _, r1, *_ , i1 = shaped.step(a)
         assert i0["x"] == i1["x"]
         diff += r1 - r0
+        max_step_diff = max(max_step_diff, abs(r1 - r0))
     from dwo_env.tasks import _potential_phi, pack_scales
 
     sc = pack_scales(shaped.settings)
@@ -281,7 +296,10 @@ def test_shaping_is_potential_based(task):
     tgT = i1.get("target_well", 1.0)
     phiT = _potential_phi(code, i1["x"], i1["v"], i1["energy"], tgT, sc)
     assert diff == pytest.approx(phiT - phi0, abs=1e-9)
-    assert abs(diff) > 0 or phi0 == phiT
+    # the check is not vacuous: the potential changed over the episode (so the shaped return
+    # differs from the plain one), and the shaping moved the individual rewards by more
+    assert abs(phiT - phi0) > 1e-3
+    assert max_step_diff > abs(phiT - phi0) / 300
 
 
 def test_hold_effort_weight_prices_captured_steps():
@@ -304,3 +322,108 @@ def test_hold_effort_weight_prices_captured_steps():
     assert DoubleWellEnv(task="jump").settings.hold_effort == DoubleWellEnv(task="jump").settings.effort
     with pytest.raises(ValueError, match="hold_effort_weight"):
         DoubleWellEnv(task="jump", hold_effort_weight=-1.0)
+
+
+@pytest.mark.parametrize("t0", [1.3, -4.0, 250.0])
+def test_reset_at_t0_starts_the_forcing_phase_there(t0):
+    env = gym.make("DoubleWell-v0", mu=0.24)
+    P = env.unwrapped.params
+    obs, info = env.reset(options={"x0": 0.45, "v0": 0.1, "t0": t0})
+    assert info["t"] == t0
+    # the phase columns are cos, sin(omega*t0) (float32)
+    assert obs[2] == np.float32(np.cos(P.omega * t0)) and obs[3] == np.float32(np.sin(P.omega * t0))
+    n = 20  # one forcing period, u = 0
+    xs = []
+    for _ in range(n):
+        obs, _, _, _, info = env.step(np.zeros(1, np.float32))
+        np.testing.assert_allclose(obs[2:4], [np.cos(P.omega * info["t"]), np.sin(P.omega * info["t"])],
+                                   atol=1e-6)
+        xs.append((info["x"], info["v"]))
+    assert info["t"] == pytest.approx(t0 + P.period, rel=1e-14, abs=1e-13)
+    # the trajectory is simulate's started at t0 (the forcing at the absolute time), sampled at
+    # the control instants (10 RK4 substeps each)
+    t, x, v = dwo_env.simulate(P, 0.45, 0.1, t_end=t0 + P.period, dt=P.period / 200, t0=t0)
+    np.testing.assert_allclose(np.array(xs), np.stack([x[10::10], v[10::10]], axis=1), rtol=0, atol=1e-12)
+    # and not the one started at t = 0
+    _, x_zero, _ = dwo_env.simulate(P, 0.45, 0.1, t_end=P.period, dt=P.period / 200)
+    assert abs(x_zero[-1] - xs[-1][0]) > 1e-4
+
+
+def test_vector_reset_at_t0_per_env():
+    from dwo_env.vector_env import DoubleWellVectorEnv
+
+    t0 = np.array([0.0, 1.3, 250.0])
+    venv = DoubleWellVectorEnv(3, mu=0.24)
+    obs, info = venv.reset(options={"x0": 0.45, "v0": 0.1, "t0": t0})
+    w = venv.params.omega
+    np.testing.assert_array_equal(info["t"], t0)
+    np.testing.assert_array_equal(obs[:, 2], np.cos(w * t0).astype(np.float32))
+    np.testing.assert_array_equal(obs[:, 3], np.sin(w * t0).astype(np.float32))
+    for _ in range(20):
+        obs, _, _, _, info = venv.step(np.zeros((3, 1), np.float32))
+    for i in range(3):
+        single = DoubleWellEnv(mu=0.24)
+        single.reset(options={"x0": 0.45, "v0": 0.1, "t0": float(t0[i])})
+        for _ in range(20):
+            o, _, _, _, inf = single.step(np.zeros(1, np.float32))
+        np.testing.assert_array_equal(obs[i], o)
+        assert info["x"][i] == inf["x"] and info["t"][i] == inf["t"]
+
+
+def test_guide_weight_adds_the_documented_term():
+    # jump: r = 1[captured in target] - guide_weight*(x/x_b - target)^2 - effort_weight*a^2
+    a = np.array([0.5], np.float32)
+    for x0, target in ((-0.64, 1), (0.3, -1), (0.64, 1)):
+        opts = {"x0": x0, "v0": 0.0, "target_well": target}
+        base = DoubleWellEnv(task="jump", mu=0.05)
+        guided = DoubleWellEnv(task="jump", mu=0.05, guide_weight=0.3)
+        base.reset(options=opts)
+        guided.reset(options=opts)
+        _, r0, _, _, info = base.step(a)
+        _, r1, _, _, info1 = guided.step(a)
+        assert info1["x"] == info["x"]  # the guide changes the reward only
+        x_b = base.params.well_bottom
+        assert r1 - r0 == pytest.approx(-0.3 * (info["x"] / x_b - target) ** 2, rel=1e-12)
+        if x0 == -0.64:  # at the wrong well's bottom: the guide costs about 0.3*(-1 - 1)^2
+            assert r1 - r0 == pytest.approx(-0.3 * 4, rel=0.05)
+        if x0 == 0.64:  # at the target well's bottom: almost nothing
+            assert abs(r1 - r0) < 1e-3
+    # off by default; negative refused
+    assert DoubleWellEnv(task="jump").settings.guide_weight == 0.0
+    with pytest.raises(ValueError, match="guide_weight"):
+        DoubleWellEnv(task="jump", guide_weight=-0.1)
+
+
+@pytest.mark.parametrize("task", ["suppress", "jump"])
+def test_safety_cost_is_one_on_termination(task):
+    # leaving the box ends the episode with cost 1 (documented), even from a state that the
+    # non-terminal rules call safe: below the barrier (H < 0) and inside the homoclinic
+    # excursion (|x| < x_max = 1); the box x_bound = 0.7 holds the well bottom 0.64
+    kw = dict(task=task, mu=0.0, x_bound=0.7, termination_penalty=7.0)
+    env = gym.make("DoubleWell-v0", **kw)
+    env.reset(options={"x0": 0.68, "v0": 0.2})
+    _, r, term, _, info = env.step(np.zeros(1, np.float32))
+    assert term and info["termination"] == "out_of_bounds" and abs(info["x"]) > 0.7
+    assert info["energy"] < 0 and abs(info["x"]) < env.unwrapped.params.x_max
+    assert info["cost"] == 1.0 and r == -7.0
+    # at rest at the well bottom, inside the box: no cost
+    env.reset(options={"x0": 0.64, "v0": 0.0})
+    _, _, term, _, info = env.step(np.zeros(1, np.float32))
+    assert not term and info["cost"] == 0.0
+    # the vector env reports the same
+    from dwo_env.vector_env import DoubleWellVectorEnv
+
+    venv = DoubleWellVectorEnv(2, **kw)
+    venv.reset(options={"x0": np.array([0.68, 0.64]), "v0": np.array([0.2, 0.0])})
+    _, rv, tv, _, iv = venv.step(np.zeros((2, 1), np.float32))
+    np.testing.assert_array_equal(tv, [True, False])
+    np.testing.assert_array_equal(iv["cost"], [1.0, 0.0])
+    assert rv[0] == -7.0
+
+
+def test_safety_cost_stays_zero_on_termination_without_a_double_well():
+    # "always 0 for a single-well system", termination included
+    env = gym.make("DoubleWell-v0", delta=1.0, gamma=0.0, q=2.0, p=1.0, mu=0.0, x_bound=0.5)
+    env.reset(options={"x0": 0.45, "v0": 2.0})
+    _, _, term, _, info = env.step(np.zeros(1, np.float32))
+    assert term and info["termination"] == "out_of_bounds" and info["cost"] == 0.0

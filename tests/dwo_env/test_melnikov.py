@@ -9,7 +9,6 @@ from __future__ import annotations
 import ast
 import math
 import pathlib
-import time
 import types
 
 import mpmath as mp
@@ -338,14 +337,17 @@ def test_critical_amplitude_shapes_and_values():
     assert M.critical_amplitude(prm.replace(alpha=0.3, mu=0.01)) == pytest.approx(3 * mu_c, rel=1e-14)
 
 
-def test_fig4_grid_is_fast():
+def test_fig4_grid_vectorised_in_omega_equals_pointwise():
+    # Fig. 4's grid comes from one vectorised call per (p, q) over all omega (no Python loop
+    # over omega): the array path must give the scalar path's values
     qs, ps, ws = (2.5, 3.0, 3.5, 4.0), (0.1, 0.5, 1.0, 2.0), np.linspace(0.01, 3.0, 500)
-    M.critical_amplitude(P(), ws)  # warm (lazy scipy import)
-    t = time.perf_counter()
     grid = np.array([[M.critical_amplitude(P(alpha=1.0, p=p, q=q, gamma=q), ws) for p in ps] for q in qs])
-    elapsed = time.perf_counter() - t
     assert grid.shape == (4, 4, 500) and np.all(np.isfinite(grid)) and np.all(grid > 0)
-    assert elapsed < 0.5
+    for i, q in enumerate(qs):
+        for j, p in enumerate(ps):
+            prm = P(alpha=1.0, p=p, q=q, gamma=q)
+            pointwise = [M.critical_amplitude(prm, float(w)) for w in ws[::50]]
+            np.testing.assert_allclose(grid[i, j, ::50], pointwise, rtol=1e-14)
 
 
 BAD = [

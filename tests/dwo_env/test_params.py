@@ -20,8 +20,9 @@ def test_gamma_defaults_to_q_and_can_be_set():
 
 def test_frozen_and_replace_validates():
     P = OscillatorParams()
-    with pytest.raises(Exception):
+    with pytest.raises(AttributeError, match="mu"):
         P.mu = 0.3
+    assert P.mu == 0.24
     assert P.replace(mu=0.3).mu == 0.3
     with pytest.raises(ValueError, match="omega"):
         P.replace(omega=-1.0)
