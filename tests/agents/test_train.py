@@ -10,27 +10,68 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 
+def _keep_model():
+    """An SB3 callback whose ``trained`` is the in-memory model at the end of training
+    (train() returns the run folder, not the model)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Keep(BaseCallback):
+        trained = None
+
+        def _on_step(self):
+            return True
+
+        def _on_training_end(self):
+            self.trained = self.model
+
+    return Keep()
+
+
+def _probe_obs(space, n=64, seed=0):
+    """Observations spread over the observation space (its bounds are +-10, +-1)."""
+    rng = np.random.default_rng(seed)
+    hi = np.minimum(space.high, 2.0)
+    return rng.uniform(-hi, hi, size=(n,) + space.shape).astype(np.float32)
+
+
 def test_short_ppo_run_saves_everything_and_reloads_identically(tmp_path):
     import stable_baselines3 as sb3
+    import torch
 
     from agents.evaluate import evaluate
     from agents.train import learning_curve, load_hyperparams, train
 
+    keep = _keep_model()
     run = train("ppo", "suppress", seed=1, timesteps=2048, out=str(tmp_path), name="r",
                 hyperparams={"n_steps": 128, "batch_size": 256, "n_epochs": 1},
-                env_kwargs={"max_periods": 5}, progress_bar=False)
+                env_kwargs={"max_periods": 5}, progress_bar=False, callback=keep)
     for f in ("model.zip", "config.yml", "command.txt", "args.json", "versions.json", "progress.csv"):
         assert (run / f).exists(), f
     args = json.loads((run / "args.json").read_text())
     assert args["seed"] == 1 and args["n_timesteps"] == 2048
     ts, rew = learning_curve(run)
     assert len(ts) >= 1 and np.isfinite(rew).all()
+    trained = keep.trained  # the model in memory at the end of training
+    assert trained is not None and trained.num_timesteps == 2048
     model = sb3.PPO.load(run / "model.zip", device="cpu")
+    # same weights, same actions and values as the in-memory model
+    sd_t, sd_l = trained.policy.state_dict(), model.policy.state_dict()
+    assert sd_t.keys() == sd_l.keys()
+    for k in sd_t:
+        assert torch.equal(sd_t[k], sd_l[k]), k
+    obs = _probe_obs(model.observation_space)
+    a_t = trained.predict(obs, deterministic=True)[0]
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], a_t)
+    assert np.ptp(a_t) > 0  # the probe is not degenerate
+    with torch.no_grad():
+        v_t = trained.policy.predict_values(trained.policy.obs_to_tensor(obs)[0])
+        v_l = model.policy.predict_values(model.policy.obs_to_tensor(obs)[0])
+    assert torch.equal(v_t, v_l)
+    # and the same closed-loop diagnostics
     kw = load_hyperparams("ppo", "suppress")["env_kwargs"]
     kw.pop("task")
-    r1 = evaluate(model, "suppress", env_kwargs=kw, n=4, periods=70, transient=10)
-    model2 = sb3.PPO.load(run / "model.zip", device="cpu")
-    r2 = evaluate(model2, "suppress", env_kwargs=kw, n=4, periods=70, transient=10)
+    r1 = evaluate(trained, "suppress", env_kwargs=kw, n=4, periods=70, transient=10)
+    r2 = evaluate(model, "suppress", env_kwargs=kw, n=4, periods=70, transient=10)
     for key in ("return", "u_rms", "lambda1", "K"):
         np.testing.assert_array_equal(r1.per_ic[key], r2.per_ic[key])
 
@@ -50,13 +91,37 @@ def test_training_is_reproducible_from_seed(tmp_path):
         assert (pa[k] == pb[k]).all(), k
 
 
-def test_sac_short_run(tmp_path):
+def test_sac_short_run_saves_a_model_that_predicts_with_its_hyperparameters(tmp_path):
+    import stable_baselines3 as sb3
+    import yaml
+
     from agents.train import train
 
+    keep = _keep_model()
     run = train("sac", "suppress", seed=0, timesteps=300, out=str(tmp_path), name="s",
-                hyperparams={"learning_starts": 100, "n_envs": 2}, env_kwargs={"max_periods": 2},
-                progress_bar=False)
-    assert (run / "model.zip").exists()
+                hyperparams={"learning_starts": 100, "n_envs": 2, "buffer_size": 1000},
+                env_kwargs={"max_periods": 2}, progress_bar=False, callback=keep)
+    model = sb3.SAC.load(run / "model.zip", device="cpu")
+    # the overrides and the rest of agents/hyperparams/sac.yml reached the model
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    assert cfg["learning_starts"] == 100 and cfg["n_envs"] == 2 and cfg["env_kwargs"]["max_periods"] == 2
+    assert model.learning_starts == 100 and model.n_envs == 2 and model.buffer_size == 1000
+    assert model.batch_size == cfg["batch_size"] == 256
+    assert model.gamma == cfg["gamma"] and model.tau == cfg["tau"]
+    assert model.learning_rate == float(cfg["learning_rate"])
+    assert model.policy.net_arch == [64, 64]
+    assert model.num_timesteps >= 300
+    # it predicts actions in the box, the same as the model that was trained
+    obs = _probe_obs(model.observation_space)
+    a = model.predict(obs, deterministic=True)[0]
+    assert a.shape == (64, 1) and np.all(np.abs(a) <= 1.0) and np.ptp(a) > 0
+    np.testing.assert_array_equal(a, keep.trained.predict(obs, deterministic=True)[0])
+    # and it was trained: the actor left its initialisation (past learning_starts)
+    from dwo_env.vector_env import make_sb3_vec_env
+
+    fresh = sb3.SAC("MlpPolicy", make_sb3_vec_env(2, seed=0, max_periods=2), seed=0, device="cpu",
+                    buffer_size=1000, policy_kwargs={"net_arch": [64, 64]})
+    assert not np.array_equal(fresh.predict(obs, deterministic=True)[0], a)
 
 
 def test_rl_zoo3_entry_point(tmp_path):
