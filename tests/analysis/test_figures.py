@@ -1,6 +1,7 @@
 """The figure scripts run (quick mode) and write their PNGs and CSVs."""
 
 import numpy as np
+import pytest
 
 from analysis.figures import fig5, fig6
 
@@ -27,3 +28,70 @@ def test_fig6_quick(tmp_path):
         assert (tmp_path / name).stat().st_size > 0
     pts = (tmp_path / "fig6_points.csv").read_text().splitlines()
     assert len(pts) == 3
+
+
+def test_fig4_reduced_run_writes_its_files(tmp_path, monkeypatch, capsys):
+    # fig4 has no quick mode (the full run takes over a minute here): the same main() on three
+    # q values of the Fig. 4f axis instead of 396 (Fig. 4a-e unchanged)
+    from analysis.figures import fig4
+    from dwo_env.melnikov import critical_amplitude
+
+    monkeypatch.setattr(fig4, "Q_F", np.array([2.5, 3.0, 4.0]))
+    assert fig4.main(["--out", str(tmp_path)]) == 0
+    for name in ("fig4.png", "fig4_ad.png", "fig4_e.png", "fig4_f.png", "fig4_ad.csv", "fig4_e.csv",
+                 "fig4_f.csv"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    ad = np.loadtxt(tmp_path / "fig4_ad.csv", delimiter=",", skiprows=1)
+    assert ad.shape == (4 * 4 * 500, 4)
+    for q, p, w, mu in ad[::997]:  # the saved numbers are mu_c/alpha at (q, p, omega)
+        assert mu == critical_amplitude(fig4.params(q, p), w)
+    f = np.loadtxt(tmp_path / "fig4_f.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(f[:, 0], [2.5, 3.0, 4.0])
+    # the least-squares slope lies between the exact local slopes at p = 0 and p = 2
+    kappa, d0, d2 = f[:, 1], f[:, 3], f[:, 5]
+    assert np.all((np.minimum(d0, d2) < kappa) & (kappa < np.maximum(d0, d2)))
+    out = capsys.readouterr().out
+    assert "exactly omega-independent" in out and "wrote" in out
+
+
+@pytest.mark.parametrize("q", [2.5, 3.0, 4.0, 6.0])
+def test_fig4_kappa_local_is_the_derivative_in_p(q):
+    from analysis.figures import fig4
+    from dwo_env.melnikov import log_critical_amplitude
+
+    h = 1e-4
+    for p in (0.3, 1.0, 1.7):
+        fd = (log_critical_amplitude(fig4.params(q, p + h)) - log_critical_amplitude(fig4.params(q, p - h))) / (2 * h)
+        assert float(fig4.kappa_local(q, p)) == pytest.approx(fd, rel=1e-6)
+    # omega-independent (I1 does not depend on p)
+    slopes = [fig4.kappa_fit(q, w)[0] for w in (0.3, 1.0, 2.0)]
+    assert np.ptp(slopes) < 1e-12
+
+
+def test_fig_maps_quick_writes_maps_and_replots_them(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("xarray")
+    import xarray as xr
+
+    from analysis.figures import fig_maps
+    from dwo_env.melnikov import critical_amplitude
+
+    # --quick with still coarser grids (its 30x30 + 16x16 points take a minute on a loaded machine)
+    monkeypatch.setattr(fig_maps, "QUICK", dict(n_mu_omega=6, n_p_q=4, transient=20, periods=60))
+    fig_maps.main(["--out", str(tmp_path), "--quick", "--no-progress"])
+    for name in ("fig_maps_mu_omega.png", "fig_maps_p_q.png", "fig_maps_mu_omega.nc", "fig_maps_p_q.nc"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    a = xr.load_dataset(tmp_path / "fig_maps_mu_omega.nc")
+    b = xr.load_dataset(tmp_path / "fig_maps_p_q.nc")
+    assert dict(a.sizes) == {"mu": 6, "omega": 6} and dict(b.sizes) == {"p": 4, "q": 4}
+    assert a.attrs["periods"] == 60 and a.attrs["transient_periods"] == 20
+    for m in fig_maps.MEASURES:
+        assert m in a and m in b
+    # the Melnikov ratio is mu/mu_c(omega) of the paper's case
+    w = a.omega.values
+    np.testing.assert_allclose(a.melnikov_ratio.sel(mu=0.5).values,
+                               0.5 / critical_amplitude(fig_maps.PARAMS, omega=w), rtol=1e-12)
+    # unforced (mu = 0) the damped oscillator is not chaotic anywhere
+    assert np.all(a.lyapunov.sel(mu=0.0).values < 0)
+    assert "(mu, omega)" in capsys.readouterr().out
+    fig_maps.main(["--out", str(tmp_path), "--replot"])
+    assert "(p, q)" in capsys.readouterr().out
