@@ -92,7 +92,8 @@ class LyapunovBatch:
         -inf for a pair that collapsed to zero distance.
     stderr : ndarray (n,)
         Batch-means standard error of ``lam`` (10 blocks of the averaging window; NaN if it
-        has fewer than 20 renormalisations).
+        has fewer than 20 renormalisations). On a chaotic attractor it matches the spread of
+        independent estimates (tests/analysis/test_lyapunov.py).
     t_history, history : ndarray (n_renorm,), (n_renorm, n)
         Averaging time after each renormalisation and the running estimate there (convergence).
     u_rms : ndarray (n,)

@@ -148,3 +148,31 @@ def test_bad_inputs_name_the_parameter(kw, match):
 def test_params_must_be_oscillator_params():
     with pytest.raises(ValueError, match="OscillatorParams"):
         max_lyapunov({"mu": 0.24}, 0.45, 0.1, 1, 2)
+
+
+def test_reported_stderr_is_calibrated_against_independent_estimates():
+    # The batch-means standard error (10 blocks of the averaging window) should match the
+    # spread of independent estimates of the same exponent. At the paper's chaotic point,
+    # 64 initial conditions on the chaotic attractor (points of one orbit 5 periods apart,
+    # each perturbed by 1e-3, which chaos amplifies to O(1) within the 30 transient periods,
+    # so the 64 trajectories are independent over the 400 averaged ones): the standard
+    # deviation of the 64 lambda_1 against the RMS reported standard error. Calibrated within
+    # the factor 2/3..3/2 (measured 0.90..1.07 over seeds 0-2 with 64 and 128 initial
+    # conditions; the sampling error of the ratio at 64 is about 10%).
+    from dwo_env import simulate
+
+    P = OscillatorParams()
+    n, gap, spp = 64, 5, 200
+    _, x, v = simulate(P, 0.45, 0.1, P.period * (100 + n * gap), P.period / spp)
+    idx = spp * (100 + gap * np.arange(n))
+    rng = np.random.default_rng(0)
+    x0 = x[idx] + rng.normal(0.0, 1e-3, n)
+    v0 = v[idx] + rng.normal(0.0, 1e-3, n)
+    b = max_lyapunov_batch(P, x0, v0, 30, 400, steps_per_period=spp, progress=False)
+    assert np.all(b.lam > 0.05), "every initial condition must be on the chaotic attractor"
+    assert np.all(np.isfinite(b.stderr)) and np.all(b.stderr > 0)
+    spread = b.lam.std(ddof=1)
+    reported = math.sqrt(np.mean(b.stderr ** 2))
+    assert 2 / 3 < spread / reported < 3 / 2, (spread, reported)
+    # the error is that of the mean over the window, not of one block (which is sqrt(10) larger)
+    assert spread / (reported * math.sqrt(10)) < 1 / 2
