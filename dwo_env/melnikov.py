@@ -45,40 +45,8 @@ Closed forms (derived here and checked against mpmath quadrature in the tests)
   (C.3) ``J_{m+2}(k) = (k^2 + m^2)/(m*(m + 1)) * J_m(k)`` (correct; it also holds for real nu,
   by ``Gamma(z + 1) = z*Gamma(z)``) with ``J_1 = pi/cosh(pi k/2)`` and ``J_2 = pi k/sinh(pi k/2)``.
 
-Errata of the paper (Litak, Borowiec, Syta), each checked numerically in
-``tests/dwo_env/test_melnikov.py`` (details in ``docs/melnikov.md``)
-------------------------------------------------------------------------------------------------
-* Eq. (17): the limits read ``int_{-inf}^{-inf}``; it must be ``int_{-inf}^{+inf}``. (Its sign is
-  that of the left branch; |I1| is what enters mu_c.)
-* Eq. (18), second line: the t -> s Jacobian is lost. Correct:
-  ``I2 = (-delta)^(p/2) A^(p+1) * 2/(q-2) * B((p+2)/2, (p+1)/(q-2))``; the printed form is too
-  large by the factor ``(q-2)/2*sqrt(-delta)`` (the first line, an integral over t, is right).
-* Eq. (C.1): the same Jacobian ``dt = m/sqrt(-delta) d tau`` is lost: correct
-  ``|I1(m)| = m*C_m/sqrt(-delta) * (omega_m/m) J_m = A*omega_m*J_m(omega_m)``; the printed
-  ``omega_m C_m/m J_m`` is too large by ``sqrt(-delta)/m`` (C.1 also carries a stray mu-tilde).
-  Since (18) and (C.1) are off by the same factor ``sqrt(-delta)/nu``, mu_c = alpha*I2/|I1| built
-  from them is right: eq. (16) and the paper's Fig. 4 are not affected.
-* Eq. (C.7): ``cos(omega_m tau)/cosh^m tau`` is the real part of f on the real axis, not the
-  imaginary part. Eq. (C.8): the poles are ``(pi/2 + pi k) i`` for k = 0, 1, 2, ... (k = 0 is the
-  first), each of order m.
-* The printed I1(1)..I1(4) after (C.11) (consistent with (C.1), i.e. too large by sqrt(-delta)/m)
-  and, beyond that, I1(3) and I1(4) are wrong. Correct:
-  ``|I1(1)| = sqrt(-2 delta/gamma) * pi*omega/(sqrt(-delta)*cosh(pi omega/(2 sqrt(-delta))))``,
-  ``|I1(2)| = (-3 delta/(2 gamma)) * 4 pi omega^2/((-delta) sinh(pi omega/sqrt(-delta)))``,
-  ``|I1(3)| = (-4 delta/(3 gamma))^(3/2) * 3 pi omega (9 omega^2 - delta)/(2 (-delta)^(3/2) cosh(3 pi omega/(2 sqrt(-delta))))``,
-  ``|I1(4)| = (-5 delta/(4 gamma))^2 * 32 pi omega^2 (4 omega^2 - delta)/(3 delta^2 sinh(2 pi omega/sqrt(-delta)))``.
-* (B.1): with the upper sign x* > 0, so '+' is the right-hand orbit (the text says left).
-  (B.2): v* must carry the sign opposite to x*'s prefactor (``+-`` not ``-+``): as printed, x and
-  v have the wrong relative sign. (B.4): v* must use ``(5 delta/(4 gamma))^2`` (printed
-  ``(4 delta/(3 gamma))^2``).
-* (B.5) (q = 4) is correct.
-  (B.6) (q = 3): the power of -delta is ``3p/2 + 1``, not ``3p/2 + 2`` (and a stray comma).
-  (B.7) (q = 8/3) is wrong throughout; correct
-  ``mu_c = alpha * 2^(3p+1) (-delta)^(2p+3/2) / (3^(3p/2) pi omega (9 omega^2 - delta) gamma^(3p/2)) * B((p+2)/2, 3(p+1)/2) cosh(3 pi omega/(2 sqrt(-delta)))``.
-  (B.8) (q = 5/2): a factor 3 is missing and the power of -delta is ``5p/2 + 2``, not
-  ``5p/2 + 3/2``: ``mu_c = alpha * 3 * 5^(2p) (-delta)^(5p/2+2) / (2^(4p+3) pi omega^2 (4 omega^2 - delta) gamma^(2p)) * B((p+2)/2, 2(p+1)) sinh(2 pi omega/sqrt(-delta))``.
-* Fig. 4 caption: "p = 4.0 in Fig. 4d" means q = 4.0; the trial curve is
-  ``kappa = 1/(q/1.3 - 1)`` as in the text, not ``1/(q/1.3 + 1)`` (see docs/melnikov.md).
+Errata of the paper (Litak, Borowiec, Syta): listed in ``docs/melnikov.md``, each checked in
+``tests/dwo_env/test_melnikov.py``.
 
 Controlled Melnikov function
 ----------------------------
@@ -809,8 +777,10 @@ def _parabola_vertex(ts: np.ndarray, ms: np.ndarray) -> float | None:
 def minimal_observer(omega: float) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     """Observation builder ``(x, v, t) -> obs[n, 4] = (x, v, cos(omega t), sin(omega t))`` (float32).
 
-    The minimal Markov observation of DESIGN.md; a placeholder until the env's observation
-    layout is fixed (pass the env's own builder to :func:`from_observation_policy` then).
+    The minimal Markov observation of DESIGN.md: the first four columns of DoubleWell-v0's
+    observation. A policy that also reads the task's columns (jump: the target well; suppress:
+    the delayed state, which is not a function of (x, v, t)) needs an observer that supplies
+    them, passed to :func:`from_observation_policy` in place of this one.
     """
     omega = float(omega)
 
