@@ -37,7 +37,9 @@ def _register():
             id=ENV_ID,
             entry_point="dwo_env.env:DoubleWellEnv",
             vector_entry_point="dwo_env.vector_env:DoubleWellVectorEnv",
-            max_episode_steps=2000,  # = max_periods (100) * control_steps_per_period (20)
+            # = dwo_env.env.DEFAULT_STEPS (max_periods 100 x control_steps_per_period 20), written
+            # out to keep this import light; tests/dwo_env/test_env.py pins the equality
+            max_episode_steps=2000,
         )
 
 

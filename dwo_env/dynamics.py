@@ -134,14 +134,6 @@ def rk4_step(t, x, v, u, h, P, pm, qm):
     return xn, vn
 
 
-@njit(cache=True, inline="always")
-def advance(x, v, c, s, u, h, n, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm):
-    """``n`` RK4 steps of one trajectory with u held, from phase (c, s). Returns x, v, c, s."""
-    for _ in range(n):
-        x, v, c, s = _rk4(x, v, c, s, u, h, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm)
-    return x, v, c, s
-
-
 @njit(cache=True)
 def integrate(x0, v0, t0, h, n, P, pm, qm, out_x, out_v):
     """Fill ``out_x[0..n]``, ``out_v[0..n]`` with ``n`` RK4 steps (u = 0) from ``(x0, v0)`` at ``t0``.
@@ -263,7 +255,8 @@ def batch_kernel(pm: int, qm: int):
 def rk4_batch_rows(x, v, c, s, u, h, n, Pn, pmn, qmn):
     """As :func:`rk4_batch` with per-trajectory parameters: row ``Pn[i]`` (N, 7), modes
     ``pmn[i], qmn[i]`` (domain randomization). Trajectory ``i`` gets exactly the operations of
-    :func:`advance` with its own parameters (not vectorised: the power modes vary by row)."""
+    ``n`` successive ``_rk4`` steps with its own parameters, the loop of the single env's
+    :func:`dwo_env.tasks.step_packed` (not vectorised: the power modes vary by row)."""
     for i in range(x.shape[0]):
         w = Pn[i, 6]
         ch = math.cos(0.5 * w * h)
@@ -283,8 +276,9 @@ def rk4_batch(x, v, c, s, u, h, n, P, pm, qm):
 
     ``x, v`` are the states, ``c, s`` the forcing phase ``cos, sin(omega*t_i)`` (advanced in
     place by rotation), ``u`` the controls held over the interval (float64 arrays, same length).
-    Trajectory ``i`` gets exactly the floating point operations of :func:`advance` on its
-    own, so batched and single results agree bitwise (sqrt, copysign, + and * are exactly
+    Trajectory ``i`` gets exactly the floating point operations of ``n`` successive ``_rk4``
+    steps on its own (the loop of the single env's :func:`dwo_env.tasks.step_packed`), so
+    batched and single results agree bitwise (sqrt, copysign, + and * are exactly
     rounded, SIMD or not). Hot loops should fetch the kernel once with :func:`batch_kernel`.
     """
     batch_kernel(pm, qm)(x, v, c, s, u, float(h), int(n), P, pm, qm)

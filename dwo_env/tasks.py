@@ -1,10 +1,11 @@
 """Tasks of DoubleWell-v0: observations, rewards, termination, shaping and safety cost.
 
-Pure functions shared by :class:`dwo_env.env.DoubleWellEnv` and
+Numba kernels shared by :class:`dwo_env.env.DoubleWellEnv` and
 :class:`dwo_env.vector_env.DoubleWellVectorEnv`: the single env calls the scalar kernel
 :func:`step_packed`, the vector env the batched RK4 kernel of :mod:`dwo_env.dynamics` followed by
-:func:`post_step_batch`. Both evaluate the same inline function :func:`_post`, so the two envs
-cannot drift apart (they agree bitwise; tested).
+:func:`post_step_batch`. The step kernels update the state, the delay buffer and their output
+arrays in place; both evaluate the same inline function :func:`_post` (reward, cost,
+termination: no side effects), so the two envs cannot drift apart (they agree bitwise; tested).
 
 Tasks
 -----

@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import dynamics, tasks
-from .env import _RESET_OPTIONS, _finite_option, make_settings, melnikov_info
+from .env import _RESET_OPTIONS, DEFAULT_STEPS, _finite_option, make_settings, melnikov_info
 
 __all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env"]
 
@@ -308,14 +308,15 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs):
 
     SB3's convention: same-step autoreset, the last observation of an episode in
     ``infos[i]["terminal_observation"]``, ``infos[i]["TimeLimit.truncated"]`` on truncation.
-    ``env_kwargs`` are DoubleWellEnv's arguments (plus ``max_episode_steps``).
+    ``env_kwargs`` are DoubleWellEnv's arguments (plus ``max_episode_steps``, default the
+    registration's ``DEFAULT_STEPS`` = 2000, as ``gym.make`` would apply).
     """
     from stable_baselines3.common.vec_env import VecEnv
 
     class _DoubleWellSB3VecEnv(VecEnv):
         def __init__(self):
             kw = dict(env_kwargs)
-            kw.setdefault("max_episode_steps", 2000)
+            kw.setdefault("max_episode_steps", DEFAULT_STEPS)  # as the registration
             self.venv = DoubleWellVectorEnv(num_envs, autoreset_mode="same_step", **kw)
             super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
             self._seed_value = seed

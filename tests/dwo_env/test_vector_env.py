@@ -12,6 +12,11 @@ def test_make_vec_returns_native_vector_env():
     assert envs.num_envs == 8 and envs.params.mu == 0.3
     assert envs.observation_space.shape == (8, 6) and envs.action_space.shape == (8, 1)
     assert envs.max_steps == 2000
+    # the SB3 adapter applies the registration's step limit too, as gym.make would
+    from dwo_env.env import DEFAULT_STEPS
+
+    assert make_sb3_vec_env(2, max_periods=200).venv.max_steps == DEFAULT_STEPS == 2000
+    assert make_sb3_vec_env(2, max_periods=200, max_episode_steps=3000).venv.max_steps == 3000
 
 
 @pytest.mark.parametrize("task,mu", [("suppress", 0.05), ("suppress", 0.24), ("jump", 0.05)])
@@ -122,9 +127,9 @@ def test_native_vector_env_matches_gymnasium_sync_vector_env():
 
 
 def _check_vector_env(venv, steps=60, seed=0):
-    """The checks of Gymnasium's vector-env tests (tests/vector/test_vector_env.py) on ``venv``:
-    batched spaces, reset/step return types, dtypes and shapes, observations in the space, info
-    values with their ``_key`` masks, seeded determinism."""
+    """What Gymnasium's VectorEnv API promises (Gymnasium ships no vector-env checker): batched
+    spaces, reset/step return types, dtypes and shapes, observations in the space, info values
+    with their ``_key`` masks, seeded determinism."""
     N = venv.num_envs
     assert venv.observation_space.shape == (N,) + venv.single_observation_space.shape
     assert venv.action_space.shape == (N,) + venv.single_action_space.shape
