@@ -20,9 +20,10 @@ import dataclasses
 
 import numpy as np
 
-from dwo_env.params import OscillatorParams
+from dwo_env.params import FIELDS, OscillatorParams, check_params, check_step
 
 from . import _kernels as K
+from .lyapunov import warn_collapsed
 
 __all__ = ["bifurcation_diagram", "lyapunov_sweep", "BifurcationDiagram"]
 
@@ -68,9 +69,17 @@ class BifurcationDiagram:
 
 def _sweep(params, name, values, x0, v0, transient_periods, periods, steps_per_period, *, phase,
            lyapunov, strobe, d0, renorm_every, progress, parallel, desc):
-    K.check_params(params)
+    check_params(params, desc.split()[0])
+    if not isinstance(name, str):
+        raise TypeError(f"name={name!r} must be the name of the swept OscillatorParams field "
+                        f"(a string): allowed {FIELDS}")
+    if name not in FIELDS:
+        raise ValueError(f"name={name!r} is not an OscillatorParams field: allowed {FIELDS}")
     tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
     lp = K.lane_params(params, name=name, values=values)
+    for val in np.unique(getattr(lp, name)):  # the RK4 step must resolve every lane's well
+        Pv = params.replace(**{name: float(val)})
+        check_step(Pv, Pv.period / spp, f"T/steps_per_period = T/{spp}")
     if np.ndim(x0) != 0 or np.ndim(v0) != 0:
         raise ValueError("x0 and v0 must be scalars: every value restarts from the same (x0, v0)")
     xa, va, _ = K.check_states(x0, v0)
@@ -82,6 +91,8 @@ def _sweep(params, name, values, x0, v0, transient_periods, periods, steps_per_p
                      n_strobe=n if strobe else 0, nsec=nsec, frac=frac, progress=progress,
                      parallel=parallel, desc=desc)
     K.warn_non_finite(run.x + run.v, f"lanes of the {name} sweep")
+    if lyapunov:
+        warn_collapsed(run.lam, desc)
     return lp, run
 
 

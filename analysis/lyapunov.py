@@ -57,11 +57,12 @@ A. Wolf, J. B. Swift, H. L. Swinney, J. A. Vastano, Physica D 16 (1985) 285-317.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 
 from dwo_env.dynamics import modes
-from dwo_env.params import OscillatorParams
+from dwo_env.params import OscillatorParams, check_params, check_step
 
 from . import _kernels as K
 from .policies import ControlSettings, as_policy
@@ -73,6 +74,7 @@ __all__ = [
     "LyapunovBatch",
     "DEFAULT_D0_OPEN",
     "DEFAULT_D0_CLOSED",
+    "warn_collapsed",
 ]
 
 #: Default initial separation of the two-trajectory method, open loop.
@@ -89,7 +91,7 @@ class LyapunovBatch:
     ----------
     lam : ndarray (n,)
         lambda_1 per initial condition (per unit time). NaN for a trajectory that escaped,
-        -inf for a pair that collapsed to zero distance.
+        -inf for a pair that collapsed to zero distance (with a RuntimeWarning saying so).
     stderr : ndarray (n,)
         Batch-means standard error of ``lam`` (10 blocks of the averaging window; NaN if it
         has fewer than 20 renormalisations).
@@ -139,10 +141,26 @@ class LyapunovBatch:
         return float(np.mean(self.lam < 0))
 
 
+def warn_collapsed(lam: np.ndarray, what: str = "max_lyapunov") -> None:
+    """Warn when some lambda_1 are -inf (a pair collapsed to exactly zero distance), saying why."""
+    lam = np.asarray(lam)
+    n = int(np.sum(lam == -np.inf))
+    if n:
+        warnings.warn(
+            f"{what}: lambda_1 = -inf for {n} of {lam.size} initial condition(s)/value(s): the "
+            "reference and the companion trajectory collapsed to exactly the same state (zero "
+            "distance), so ln(d/d0) = -inf. This is finite-time convergence, possible with the "
+            "non-smooth damping p < 1 when the motion comes to rest (e.g. a slow forcing); the "
+            "exponent is then not defined by renormalisation (the motion is strongly contracting, "
+            "lambda_1 < 0). A larger d0 or another initial condition gives a finite estimate.",
+            RuntimeWarning, stacklevel=3)
+
+
 def _validate(params, transient_periods, periods, steps_per_period, renorm_every, policy, d0,
               control_steps_per_period, u_max, task, task_options):
-    K.check_params(params)
+    check_params(params, "max_lyapunov")
     tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    check_step(params, params.period / spp, f"T/steps_per_period = T/{spp}")
     pol = as_policy(policy)
     control = None
     if pol is not None:
@@ -218,6 +236,7 @@ def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: in
                            progress=progress, desc="max_lyapunov (closed loop)")
     lam = run.lam
     K.warn_non_finite(run.x + run.v, "trajectories")
+    warn_collapsed(lam)
     t, hist = run.history()
     zeros = np.zeros(x0.size)
     closed = pol is not None
@@ -244,7 +263,8 @@ def max_lyapunov(params: OscillatorParams, x0: float, v0: float, transient_perio
     Returns
     -------
     lam : float
-        lambda_1; negative for regular (periodic) motion, positive for chaos.
+        lambda_1; negative for regular (periodic) motion, positive for chaos; -inf (with a
+        RuntimeWarning explaining it) when the pair collapsed to zero distance.
     history : ndarray (n_renorm,), only with ``return_history``
         Running estimate after each renormalisation of the averaging window (convergence);
         ``history[-1] == lam``. The times are ``info["t_history"]``.
@@ -329,9 +349,10 @@ def lyapunov_spectrum(params: OscillatorParams, x0: float, v0: float, transient_
     history : ndarray (n_renorm, 2), only with ``return_history``
     divergence : float, only with ``return_divergence``
     """
-    K.check_params(params)
+    check_params(params, "lyapunov_spectrum")
     _require_smooth(params)
     tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    check_step(params, params.period / spp, f"T/steps_per_period = T/{spp}")
     x0 = K.check_float("x0", x0)
     v0 = K.check_float("v0", v0)
     P = params.as_array()

@@ -312,10 +312,19 @@ def simulate(params, x0: float, v0: float, t_end: float, dt: float, t0: float = 
     -------
     t, x, v : ndarray of float64, shape (n + 1,)
         Times ``t0 + k*dt`` and the states, both ends included.
+
+    Raises
+    ------
+    TypeError
+        If ``params`` is not an OscillatorParams or a number is not real.
+    ValueError
+        For a non-finite number, ``dt <= 0``, ``t_end <= t0`` or a non-integer step count.
     """
+    from .params import check_number, check_params
+
+    check_params(params, "simulate")
     for name, val in (("x0", x0), ("v0", v0), ("t_end", t_end), ("dt", dt), ("t0", t0)):
-        if not math.isfinite(float(val)):
-            raise ValueError(f"{name}={val!r} must be finite")
+        check_number(name, val)
     if not dt > 0:
         raise ValueError(f"dt={dt!r} is out of range: allowed dt > 0")
     if not t_end > t0:

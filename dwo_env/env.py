@@ -12,28 +12,29 @@ import numpy as np
 from gymnasium import spaces
 
 from . import dynamics, tasks
-from .params import FIELDS, OscillatorParams
+from .params import FIELDS, OscillatorParams, check_number, check_step
 
 __all__ = ["DoubleWellEnv", "EnvSettings", "make_settings", "DEFAULT_STEPS"]
 
 _RESET_OPTIONS = ("x0", "v0", "t0", "target_well")
 
 
-def _positive(name, value, *, integer=False, allow_zero=False):
-    try:
-        ok_type = isinstance(value, (int, np.integer)) and not isinstance(value, bool) if integer \
-            else isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    except TypeError:
-        ok_type = False
-    if not ok_type:
-        kind = "an integer" if integer else "a real number"
-        raise ValueError(f"{name}={value!r} must be {kind}")
-    value = int(value) if integer else float(value)
-    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name}={value!r} is out of range: allowed {name} {bound}, finite")
-    return value
+#: Bounds of the env settings (documented in DoubleWellEnv's Arguments): episode and command
+#: lengths in control steps, the per-period counts, the reward weights and the length scales.
+MAX_STEP_COUNT = 10**15
+MAX_PER_PERIOD = 10**5
+MAX_WEIGHT = 1e6
+MAX_BOUND = 1e30
+#: A double well's scales x_b (well bottom) and x_max (homoclinic excursion) must lie within
+#: [1/SCALE_LIMIT, SCALE_LIMIT] (rewards divide by them; q close to 2 makes them huge or tiny).
+SCALE_LIMIT = 1e50
+#: ... and the well depth |V(x_b)| at most DEPTH_LIMIT.
+DEPTH_LIMIT = 1e300
+
+
+def _positive(name, value, *, integer=False, allow_zero=False, high=math.inf):
+    """``check_number`` for a setting that must be > 0 (>= 0 with ``allow_zero``)."""
+    return check_number(name, value, low=0, low_open=not allow_zero, high=high, integer=integer)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,6 +117,8 @@ class EnvSettings:
         low = -high
         if self.observe_params:
             ranges = {name: (lo, hi) for name, lo, hi in self.randomize}
+            if self.gamma_follows_q and "q" in ranges and "gamma" not in ranges:
+                ranges["gamma"] = ranges["q"]  # gamma follows the drawn q (draw_params)
             fixed = {name: (getattr(self.params, name),) * 2 for name in FIELDS}
             lo, hi = zip(*[ranges.get(name, fixed[name]) for name in self.observe_params])
             low = np.concatenate([low, np.array(lo, dtype=np.float32)])
@@ -146,7 +149,11 @@ DEFAULT_STEPS = EnvSettings(OscillatorParams()).max_steps
 
 
 def make_settings(**kwargs) -> EnvSettings:
-    """Validate env kwargs (OscillatorParams fields and env settings) into :class:`EnvSettings`."""
+    """Validate env kwargs (OscillatorParams fields and env settings) into :class:`EnvSettings`.
+
+    Raises ``TypeError`` for a value of the wrong type and ``ValueError`` for one out of range,
+    naming the argument and the allowed range (see :class:`DoubleWellEnv`, Arguments).
+    """
     params, rest = OscillatorParams.from_kwargs(kwargs)
     names = {f.name for f in dataclasses.fields(EnvSettings)} - {"params", "gamma_follows_q"}
     unknown = set(rest) - names
@@ -155,71 +162,164 @@ def make_settings(**kwargs) -> EnvSettings:
                          f"{sorted(names | set(FIELDS))}")
     s = dict(rest)
     task = s.get("task", "suppress")
+    if not isinstance(task, str):
+        raise TypeError(f"task={task!r} must be a string: allowed {sorted(tasks.TASKS)}")
     if task not in tasks.TASKS:
         raise ValueError(f"task={task!r} is not a task: allowed {sorted(tasks.TASKS)}")
-    for name in ("u_max", "max_periods", "x_bound", "v_bound", "command_periods"):
+    for name in ("u_max", "max_periods", "command_periods"):
         if name in s:
             s[name] = _positive(name, s[name])
     for name in ("x_bound", "v_bound"):
-        if name in s and s[name] > 1e30:
-            raise ValueError(f"{name}={s[name]!r} is out of range: allowed 0 < {name} <= 1e30 "
-                             "(observations are float32)")
-    for name in ("init_x", "init_v", "termination_penalty", "shaping_weight", "guide_weight"):
         if name in s:
-            s[name] = _positive(name, s[name], allow_zero=True)
+            s[name] = check_number(name, s[name], low=0, low_open=True, high=MAX_BOUND,
+                                   allowed=f"0 < {name} <= 1e30 (observations are float32)")
+    defaults = EnvSettings(params)
+    for name, bound in (("init_x", "x_bound"), ("init_v", "v_bound")):
+        hi = s.get(bound, getattr(defaults, bound))
+        if name in s:
+            s[name] = check_number(name, s[name], low=0, high=hi,
+                                   allowed=f"0 <= {name} <= {bound} = {hi!r} (the start must lie "
+                                           "inside the observation space)")
+        elif getattr(defaults, name) > hi:
+            raise ValueError(f"init_{bound[0]}={getattr(defaults, name)!r} (the default) exceeds "
+                             f"{bound}={hi!r}: allowed 0 <= init_{bound[0]} <= {bound}; pass a smaller "
+                             f"init_{bound[0]}")
+    for name in ("termination_penalty", "shaping_weight", "guide_weight"):
+        if name in s:
+            s[name] = _positive(name, s[name], allow_zero=True, high=MAX_WEIGHT)
     for name in ("control_steps_per_period", "substeps"):
         if name in s:
-            s[name] = _positive(name, s[name], integer=True)
+            s[name] = _positive(name, s[name], integer=True, high=MAX_PER_PERIOD)
     for name in ("effort_weight", "hold_effort_weight"):
         if s.get(name) is not None:
-            s[name] = _positive(name, s[name], allow_zero=True)
+            s[name] = _positive(name, s[name], allow_zero=True, high=MAX_WEIGHT)
     if "shaping_gamma" in s:
-        g = s["shaping_gamma"]
-        if not (isinstance(g, (int, float, np.floating)) and 0.0 < float(g) <= 1.0):
-            raise ValueError(f"shaping_gamma={g!r} is out of range: allowed 0 < shaping_gamma <= 1")
-        s["shaping_gamma"] = float(g)
+        s["shaping_gamma"] = check_number("shaping_gamma", s["shaping_gamma"], low=0.0, low_open=True,
+                                          high=1.0)
     if "shaping" in s and not isinstance(s["shaping"], (bool, np.bool_)):
-        raise ValueError(f"shaping={s['shaping']!r} must be True or False")
+        raise TypeError(f"shaping={s['shaping']!r} must be True or False")
+    if "shaping" in s:
+        s["shaping"] = bool(s["shaping"])
     s["gamma_follows_q"] = "gamma" not in kwargs
+    check_physics(params, control_steps_per_period=s.get("control_steps_per_period", 20),
+                  substeps=s.get("substeps", 10))
     if "randomize" in s:
-        s["randomize"] = _check_randomize(s["randomize"], params, s["gamma_follows_q"])
+        s["randomize"] = _check_randomize(s["randomize"], params, s["gamma_follows_q"],
+                                          s.get("control_steps_per_period", 20), s.get("substeps", 10))
     if "observe_params" in s:
         s["observe_params"] = _check_observe(s["observe_params"])
     settings = EnvSettings(params=params, **s)
+    steps = settings.max_periods * settings.control_steps_per_period
+    if not steps <= MAX_STEP_COUNT:
+        raise ValueError(f"max_periods={settings.max_periods!r} is out of range: allowed "
+                         f"max_periods*control_steps_per_period <= 1e15 control steps")
     if settings.max_steps < 1:
         raise ValueError(f"max_periods={settings.max_periods!r} gives no control step; allowed "
                          f"max_periods >= 1/control_steps_per_period")
+    if not settings.command_periods * settings.control_steps_per_period <= MAX_STEP_COUNT:
+        raise ValueError(f"command_periods={settings.command_periods!r} is out of range: allowed "
+                         f"command_periods*control_steps_per_period <= 1e15 control steps")
     return settings
+
+
+def _confining(params: OscillatorParams) -> bool:
+    """The potential ``delta x^2/2 + gamma |x|^q/q`` grows to +inf as |x| -> inf."""
+    d, g, q = params.delta, params.gamma, params.q
+    if q > 2:
+        return g > 0 or (g == 0 and d > 0)
+    if q < 2:
+        return d > 0 or (d == 0 and g > 0)
+    return d + g > 0
+
+
+def _scale_logs(params: OscillatorParams) -> tuple[float, float]:
+    """``(max |ln x_b|, |ln x_max|, ln |V_b|)`` of a double well (logs: no overflow), with the
+    well depth ``V_b = V(x_b) = delta/2*(1 - 2/q)*x_b^2``."""
+    lb = params.log_well_bottom
+    depth = math.log(-0.5 * params.delta) + math.log1p(-2.0 / params.q) + 2.0 * lb
+    return max(abs(lb), abs(params.log_x_max)), depth
+
+
+def _box_scale_logs(corners) -> tuple[float, float]:
+    """Bounds of :func:`_scale_logs` over a randomize box from its corners' parameters.
+
+    ``ln x_b = (ln(-delta) - ln gamma)/(q-2)``, ``ln x_max = (ln(-delta) + ln(q/2) - ln gamma)/(q-2)``:
+    the numerators are monotone in each field (largest magnitude at a corner) and the divisor
+    is smallest at the lowest q, so ``max|numerator|/(q_low - 2)`` bounds the scales on the box.
+    """
+    q_low = min(P.q for P in corners)
+    num = max(max(abs(math.log(-P.delta) - math.log(P.gamma)),
+                  abs(math.log(-P.delta) + math.log(0.5 * P.q) - math.log(P.gamma))) for P in corners)
+    bound = num / (q_low - 2.0)
+    depth = max(math.log(-0.5 * P.delta) for P in corners) + 2.0 * bound
+    return bound, depth
+
+
+def check_physics(params: OscillatorParams, *, control_steps_per_period: int = 20,
+                  substeps: int = 10, scale_logs: tuple[float, ...] | None = None) -> None:
+    """Refuse, with a ValueError naming the fields, parameters the env cannot honestly simulate.
+
+    * the potential must confine (grow to +inf for large |x|): q > 2 needs gamma > 0, q < 2
+      needs delta > 0 (q = 2: delta + gamma > 0); otherwise every trajectory may escape;
+    * a double well's length scales x_b and x_max within [1e-50, 1e50] (q close to 2 with
+      -delta/gamma away from 1 makes them astronomically large or small);
+    * the RK4 step ``h = T/(control_steps_per_period*substeps)`` resolves the well's own
+      time scale (:func:`dwo_env.params.check_step`).
+    """
+    if not _confining(params):
+        raise ValueError(
+            f"q={params.q!r}, delta={params.delta!r}, gamma={params.gamma!r}: the potential "
+            "delta*x^2/2 + gamma*|x|^q/q is unbounded below (every trajectory can escape); allowed: "
+            "q > 2 with gamma > 0 (the double well needs delta < 0 too), q < 2 with delta > 0, "
+            "q = 2 with delta + gamma > 0")
+    if params.is_double_well:
+        ln_scale, ln_depth = _scale_logs(params) if scale_logs is None else scale_logs
+        if ln_scale > math.log(SCALE_LIMIT):
+            raise ValueError(
+                f"q={params.q!r}, delta={params.delta!r}, gamma={params.gamma!r}: the well bottom "
+                f"x_b = (-delta/gamma)^(1/(q-2)) or the excursion x_max = (-delta*q/(2*gamma))^(1/(q-2)) "
+                f"is exp(+-{ln_scale:.4g}); allowed 1e-50 <= x_b, x_max <= 1e50 (q closer to 2 "
+                "needs -delta/gamma closer to 1; gamma = q and delta = -2 keep x_max = 1)")
+        if ln_depth > math.log(DEPTH_LIMIT):
+            raise ValueError(
+                f"delta={params.delta!r}, q={params.q!r}, gamma={params.gamma!r}: the well depth "
+                f"|V(x_b)| = -delta/2*(1 - 2/q)*x_b^2 is exp({ln_depth:.4g}); allowed |V(x_b)| <= 1e300 "
+                "(energies must be representable)")
+    n = control_steps_per_period * substeps
+    check_step(params, params.period / n,
+               f"T/(control_steps_per_period*substeps) = T/{n}")
 
 
 #: Fields that ``randomize`` may draw (omega fixes the control interval, so it stays fixed).
 RANDOMIZABLE = ("alpha", "p", "q", "delta", "gamma", "mu")
 
 
-def _check_randomize(spec, params: OscillatorParams, gamma_follows_q: bool) -> tuple:
+def _check_randomize(spec, params: OscillatorParams, gamma_follows_q: bool,
+                     control_steps_per_period: int = 20, substeps: int = 10) -> tuple:
     if spec is None:
         return ()
     if not isinstance(spec, dict):
-        raise ValueError(f"randomize={spec!r} must be a dict {{field: (low, high)}} with fields "
-                         f"from {RANDOMIZABLE}")
-    bad = set(spec) - set(RANDOMIZABLE)
+        raise TypeError(f"randomize={spec!r} must be a dict {{field: (low, high)}} with fields "
+                        f"from {RANDOMIZABLE}")
+    bad = [k for k in spec if k not in RANDOMIZABLE]
     if bad:
-        raise ValueError(f"randomize: field(s) {sorted(bad)} cannot be randomized; allowed {RANDOMIZABLE}"
+        raise ValueError(f"randomize: field(s) {bad} cannot be randomized; allowed {RANDOMIZABLE}"
                          + (" (omega fixes the control interval)" if "omega" in bad else ""))
     out = []
     for name in FIELDS:
         if name not in spec:
             continue
-        try:
-            lo, hi = (float(b) for b in spec[name])
-        except (TypeError, ValueError):
-            raise ValueError(f"randomize[{name!r}]={spec[name]!r} must be a pair (low, high)") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        pair = spec[name]
+        if isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2:
+            raise TypeError(f"randomize[{name!r}]={pair!r} must be a pair (low, high) of real numbers")
+        lo, hi = (check_number(f"randomize[{name!r}]", b) for b in pair)
+        if not lo <= hi:
             raise ValueError(f"randomize[{name!r}]=({lo!r}, {hi!r}) is out of range: allowed finite "
                              "low <= high")
         out.append((name, lo, hi))
     # every corner of the box must be a valid oscillator of the same kind (the conditions are
     # monotone in each field, so the corners bound the box)
+    corners = []
     for corner in itertools.product(*[(lo, hi) for _, lo, hi in out]):
         vals = {name: val for (name, _, _), val in zip(out, corner)}
         if gamma_follows_q and "gamma" not in vals and "q" in vals:
@@ -232,14 +332,29 @@ def _check_randomize(spec, params: OscillatorParams, gamma_follows_q: bool) -> t
             raise ValueError(f"randomize={spec!r}: the corner {vals} is "
                              f"{'not ' if params.is_double_well else ''}a double well, unlike the base "
                              "parameters; allowed ranges keep delta < 0, gamma > 0, q > 2 (or all not)")
+        corners.append((vals, P))
+    bound = _box_scale_logs([P for _, P in corners]) if params.is_double_well else None
+    for vals, P in corners:
+        try:
+            check_physics(P, control_steps_per_period=control_steps_per_period, substeps=substeps,
+                          scale_logs=bound)
+        except ValueError as err:
+            raise ValueError(f"randomize={spec!r}: at the corner {vals} (or inside the box): {err}") from None
     return tuple(out)
 
 
 def _check_observe(spec) -> tuple:
     if spec is None:
         return ()
-    names = (spec,) if isinstance(spec, str) else tuple(spec)
-    bad = [n for n in names if n not in FIELDS]
+    if isinstance(spec, str):
+        names = (spec,)
+    else:
+        try:
+            names = tuple(spec)
+        except TypeError:
+            raise TypeError(f"observe_params={spec!r} must be a field name or a sequence of field "
+                            f"names from {FIELDS}") from None
+    bad = [n for n in names if not isinstance(n, str) or n not in FIELDS]
     if bad:
         raise ValueError(f"observe_params: {bad} are not parameter fields; allowed {FIELDS}")
     return tuple(n for n in FIELDS if n in names)
@@ -256,8 +371,16 @@ def melnikov_info(params: OscillatorParams) -> dict:
 
 
 def check_action(action, u_max: float) -> tuple[float, float, bool]:
-    """``(a, u, saturated)`` for one action: clipped to [-1, 1] (Gymnasium's convention)."""
+    """``(a, u, saturated)`` for one action: clipped to [-1, 1] (Gymnasium's convention).
+
+    The action must be a real number or a real array of shape (1,) (int or float dtype); a
+    bool, complex, string or object array raises ``TypeError``, another shape or a non-finite
+    value ``ValueError``.
+    """
     arr = np.asarray(action)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"action={action!r} must be a real number or a real array of shape (1,) "
+                        f"(got dtype {arr.dtype}); allowed: a finite number (clipped to [-1, 1])")
     if arr.shape not in ((1,), ()):
         raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
     a = float(arr.reshape(-1)[0])
@@ -290,7 +413,9 @@ class DoubleWellEnv(gym.Env):
     ## Action Space
     ``Box(-1, 1, (1,), float32)``: the normalized force ``a``; the applied force is
     ``u = u_max * a`` (``info["u"]``). Actions outside [-1, 1] are clipped (Gymnasium's
-    convention; ``info["saturated"]`` says so); a non-finite action raises ``ValueError``.
+    convention; ``info["saturated"]`` says so); a non-finite action or one of another shape
+    than (1,) (or a scalar) raises ``ValueError``, one that is not real (a bool, complex,
+    string or object array) ``TypeError``.
 
     ## Observation Space
     ``Box(float32)``; ``suppress``: shape (6,), ``jump``: shape (5,), plus one column per
@@ -318,7 +443,8 @@ class DoubleWellEnv(gym.Env):
     ## Starting State
     x0 ~ U(-init_x, init_x), v0 ~ U(-init_v, init_v), t0 = 0; for ``jump`` the first target is ±1
     with equal probability. ``reset(options={"x0": .., "v0": .., "t0": .., "target_well": ±1})``
-    starts from an exact state.
+    starts from an exact state (``|x0| <= x_bound``, ``|v0| <= v_bound``, t0 finite; else
+    ``ValueError``).
 
     ## Episode End
     Terminated when ``|x| > x_bound`` or ``|v| > v_bound`` or the state becomes non-finite
@@ -345,7 +471,8 @@ class DoubleWellEnv(gym.Env):
     must be a valid oscillator of the base's kind (double well or not). ``env.params``,
     ``info["mu_c"]`` and ``info["mu_ratio"]`` are the episode's. ``observe_params=("mu", ...)``
     appends those fields' values (float32, in FIELDS order) to the observation, bounded by their
-    ranges (or fixed at their value when not randomized): a context for the policy, and the way
+    ranges (gamma following a drawn q: q's range; fixed at their value when not randomized): a
+    context for the policy, and the way
     to evaluate a randomized agent at one point (same layout, fixed values).
 
     ## Safety cost
@@ -360,7 +487,9 @@ class DoubleWellEnv(gym.Env):
     ``t, x, v`` (float64, exact internal state), ``u`` (applied force), ``saturated``, ``energy``
     H(x, v), ``well`` (sgn x as -1/0/+1), ``in_well`` (H < 0: captured below the barrier top),
     ``cost``, ``mu_c`` and ``mu_ratio`` = mu/mu_c (Melnikov critical amplitude; double well
-    only), ``target_well`` (jump), ``termination`` (when terminated).
+    only), ``target_well`` (jump), ``termination`` (when terminated). No value is ever NaN;
+    ``mu_c`` is +inf (and ``mu_ratio`` 0) where the critical amplitude truly exceeds the largest
+    double (large ``omega*nu/sqrt(-delta)``), ``energy`` +-inf where the state's energy does.
 
     ## Arguments
     Every :class:`~dwo_env.params.OscillatorParams` field (alpha, p, q, delta, gamma, mu, omega)
@@ -371,6 +500,23 @@ class DoubleWellEnv(gym.Env):
     (0.99), ``guide_weight`` (jump, 0), ``hold_effort_weight`` (jump, effort_weight),
     ``randomize`` (None), ``observe_params`` (()),
     ``render_mode`` (None, "rgb_array", "human").
+
+    Bounds (``ValueError`` naming the argument; a value of the wrong type, e.g. a bool or a
+    string for a number, raises ``TypeError``): ``0 < x_bound, v_bound <= 1e30``;
+    ``0 <= init_x <= x_bound``, ``0 <= init_v <= v_bound``; ``1 <= control_steps_per_period,
+    substeps <= 1e5``; ``max_periods`` and ``command_periods`` at most ``1e15`` control steps;
+    the weights (``effort_weight``, ``hold_effort_weight``, ``termination_penalty``,
+    ``shaping_weight``, ``guide_weight``) in ``[0, 1e6]``; ``0 < shaping_gamma <= 1``. The
+    physics must make sense for a fixed-step simulation (:func:`check_physics`): a confining
+    potential (q > 2 with gamma > 0, q < 2 with delta > 0, q = 2 with delta + gamma > 0; an
+    unbounded one, e.g. q = 1.5 with delta < 0, is refused); for a double well the scales
+    ``x_b``, ``x_max`` within ``[1e-50, 1e50]`` and the well depth below 1e300 (q close to 2
+    needs ``-delta/gamma`` close to 1; ``gamma = q``, ``delta = -2`` keeps ``x_max = 1``); and
+    the RK4 step ``h = T/(control_steps_per_period*substeps)`` short against the well's own
+    time scale, ``h*Omega <= 1`` with ``Omega = sqrt(-delta*(1 + q*(q-1)/2))`` (double well;
+    :attr:`~dwo_env.params.OscillatorParams.natural_frequency`): at the default 200 steps per
+    period this needs ``omega >= 0.077`` for the paper's well; raise ``substeps`` for slower
+    forcing. A ``randomize`` box is checked at its corners (scales: a bound over the whole box).
 
     >>> import gymnasium as gym, dwo_env
     >>> env = gym.make("DoubleWell-v0", task="suppress", mu=0.24)
@@ -443,11 +589,11 @@ class DoubleWellEnv(gym.Env):
             unknown = set(options) - set(_RESET_OPTIONS)
             if unknown:
                 raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed {_RESET_OPTIONS}")
-            x0 = _finite_option(options, "x0", x0)
-            v0 = _finite_option(options, "v0", v0)
+            x0 = _finite_option(options, "x0", x0, st.x_bound, "x_bound")
+            v0 = _finite_option(options, "v0", v0, st.v_bound, "v_bound")
             t0 = _finite_option(options, "t0", t0)
             if "target_well" in options:
-                if options["target_well"] not in (-1, 1):
+                if isinstance(options["target_well"], (bool, np.bool_)) or options["target_well"] not in (-1, 1):
                     raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1")
                 target0 = float(options["target_well"])
         w = self.params.omega
@@ -474,7 +620,7 @@ class DoubleWellEnv(gym.Env):
         if self._k is None:
             raise RuntimeError("DoubleWellEnv.step() called before reset(); call env.reset() first")
         # fast path of check_action for the usual (1,) array
-        if type(action) is np.ndarray and action.shape == (1,):
+        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
             a = float(action[0])
             if not math.isfinite(a):
                 raise ValueError(f"action={a!r} is not finite; allowed: a finite number (clipped to [-1, 1])")
@@ -566,13 +712,10 @@ class DoubleWellEnv(gym.Env):
         return state
 
 
-def _finite_option(options, name, default):
+def _finite_option(options, name, default, bound=math.inf, bound_name=None):
+    """A reset option: a real number, finite, ``|value| <= bound`` (the observation space's)."""
     if name not in options:
         return default
-    try:
-        val = float(options[name])
-    except (TypeError, ValueError):
-        raise ValueError(f"reset option {name}={options[name]!r} must be a real number") from None
-    if not math.isfinite(val):
-        raise ValueError(f"reset option {name}={val!r} must be finite")
-    return val
+    allowed = f"|{name}| <= {bound_name} = {bound!r}" if bound_name else f"finite {name}"
+    return check_number(name, options[name], low=-bound, high=bound, allowed=allowed,
+                        what="reset option")

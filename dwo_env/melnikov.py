@@ -104,7 +104,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .params import require_double_well
+from .params import _root, require_double_well
 
 __all__ = [
     "BRANCHES",
@@ -160,8 +160,41 @@ def _check(params, what: str) -> tuple[float, float, float]:
     q, delta, gamma = float(params.q), float(params.delta), float(params.gamma)
     nu = 2.0 / (q - 2.0)
     beta = math.sqrt(-delta)
-    ln_a = math.log(-delta * q / (2.0 * gamma)) / (q - 2.0)
+    base = -delta * q / (2.0 * gamma)
+    if 0.0 < base < math.inf:
+        ln_a = math.log(base) / (q - 2.0)
+    else:  # the ratio itself over- or underflows: logs of the factors
+        ln_a = (math.log(-delta) + math.log(0.5 * q) - math.log(gamma)) / (q - 2.0)
     return nu, beta, ln_a
+
+
+def _exp(x: float) -> float:
+    """``math.exp`` that returns +inf where the value exceeds the largest double."""
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
+
+
+def _margin(params, i1: float, i2: float, ln_i1: float, ln_i2: float) -> float:
+    """``mu*|I1| - alpha*I2``; where both terms overflow (inf - inf, or 0*inf) the sign of the
+    larger one (compared in logs) times inf."""
+    out = i1 * params.mu - params.alpha * i2
+    if math.isnan(out):
+        la = (math.log(params.mu) if params.mu > 0 else -math.inf) + ln_i1
+        lb = (math.log(params.alpha) if params.alpha > 0 else -math.inf) + ln_i2
+        out = math.inf if la > lb else (-math.inf if lb > la else 0.0)
+    return float(out)
+
+
+def _check_t0(t0, what: str) -> np.ndarray:
+    try:
+        t0a = np.asarray(t0, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"t0={t0!r}: {what} needs real t0 values") from None
+    if not np.all(np.isfinite(t0a)):
+        raise ValueError(f"t0={t0!r}: {what} needs finite t0 (the time of maximum excursion)")
+    return t0a
 
 
 def _omega_array(params, omega, what: str) -> tuple[np.ndarray, bool]:
@@ -246,7 +279,7 @@ def homoclinic_excursion(params) -> float:
     Raises ``ValueError`` unless delta < 0, gamma > 0, q > 2.
     """
     _, _, ln_a = _check(params, "homoclinic_excursion")
-    return math.exp(ln_a)
+    return _exp(ln_a)
 
 
 def separatrix_energy(params) -> float:
@@ -423,7 +456,12 @@ def log_melnikov_i2(params) -> float:
     p = float(params.p)
     a, b = 0.5 * (p + 2.0), 0.5 * (p + 1.0) * nu
     ln_beta_fn = math.lgamma(a) + math.lgamma(b) - math.lgamma(a + b)
-    return p * math.log(beta) + (p + 1.0) * ln_a + math.log(nu) + ln_beta_fn
+    out = p * math.log(beta) + (p + 1.0) * ln_a + math.log(nu) + ln_beta_fn
+    if not math.isfinite(out):  # huge p or nu: lgamma's inf - inf; the terms' inf - inf
+        from scipy.special import betaln
+
+        out = p * (math.log(beta) + ln_a) + ln_a + math.log(nu) + float(betaln(a, b))
+    return out
 
 
 def melnikov_i2(params) -> float:
@@ -436,7 +474,7 @@ def melnikov_i2(params) -> float:
         ``A = (-delta*q/(2*gamma))^(1/(q-2))``. (The paper's eq. 18 lacks the factor
         ``2/((q-2)*sqrt(-delta))``.) For p = 0, ``I2 = 2*A``.
     """
-    return math.exp(log_melnikov_i2(params))
+    return _exp(log_melnikov_i2(params))
 
 
 # ---------------------------------------------------------------------------------- mu_c
@@ -447,8 +485,10 @@ def log_critical_amplitude(params, omega=None):
     """
     _check(params, "log_critical_amplitude")
     ln_i1 = log_abs_melnikov_i1(params, omega)
+    if params.alpha == 0:  # no damping: mu_c = 0 whatever the integrals
+        return _out(np.full(np.shape(ln_i1), -math.inf), np.ndim(ln_i1) == 0)
     ln_i2 = log_melnikov_i2(params)
-    ln_alpha = math.log(params.alpha) if params.alpha > 0 else -math.inf
+    ln_alpha = math.log(params.alpha)
     out = ln_alpha + ln_i2 - np.asarray(ln_i1)
     return _out(out, np.ndim(ln_i1) == 0)
 
@@ -472,8 +512,9 @@ def critical_amplitude(params, omega=None):
     -------
     float or ndarray
         A float when omega is None or a scalar, else an ndarray of omega's shape. 0 when
-        alpha = 0. Computed as ``exp(ln mu_c)``: accurate to ~1e-13 relative; +inf only where
-        mu_c exceeds the largest double (see :func:`log_critical_amplitude`).
+        alpha = 0. Computed as ``exp(ln mu_c)``: accurate to ~1e-13 relative; ``+inf`` where
+        mu_c truly exceeds the largest double (large ``omega*nu/sqrt(-delta)``, where
+        ``|I1| ~ exp(-pi*k/2)``; use :func:`log_critical_amplitude` there), never NaN.
 
     Raises
     ------
@@ -530,11 +571,17 @@ def melnikov_function(params, t0, *, branch: int | None = 1):
     """
     _check(params, "melnikov_function")
     bs = _branch_list(branch)
-    ai1 = np.exp(log_abs_melnikov_i1(params))
+    t0a = _check_t0(t0, "melnikov_function")
+    ai1 = _exp(log_abs_melnikov_i1(params))
     damp = params.alpha * melnikov_i2(params)
-    t0a = np.asarray(t0, dtype=float)
     sn = np.sin(params.omega * t0a)
-    out = np.stack([b * params.mu * ai1 * sn - damp for b in bs])
+    with np.errstate(invalid="ignore", over="ignore"):
+        out = np.stack([b * params.mu * ai1 * sn - damp for b in bs])
+    if not np.all(np.isfinite(out)):  # |I1| or I2 overflow: M = |I1|*(b*mu*sin - mu_c)
+        mu_c = critical_amplitude(params)
+        with np.errstate(invalid="ignore", over="ignore"):
+            alt = np.stack([ai1 * (b * params.mu * sn - mu_c) for b in bs])
+        out = np.where(np.isfinite(out), out, np.nan_to_num(alt, nan=0.0))
     if branch is not None:
         out = out[0]
     return float(out) if out.ndim == 0 else out
@@ -756,7 +803,10 @@ def melnikov_margin(
     """
     _check(params, "melnikov_margin")
     if policy is None and t0_grid is None:
-        return float(np.exp(log_abs_melnikov_i1(params)) * params.mu - params.alpha * melnikov_i2(params))
+        ln_i1 = log_abs_melnikov_i1(params)
+        with np.errstate(over="ignore"):
+            i1 = float(np.exp(ln_i1))
+        return _margin(params, i1, melnikov_i2(params), ln_i1, log_melnikov_i2(params))
     periodic = t0_grid is None
     if periodic:
         if int(n_t0) != n_t0 or n_t0 < 3:
@@ -916,17 +966,25 @@ def melnikov_scales(params) -> MelnikovScales:
         ratio = math.inf
     else:
         ratio = params.mu / mu_c
-    xb = (-params.delta / params.gamma) ** (1.0 / (params.q - 2.0))
-    i1 = math.exp(log_abs_melnikov_i1(params))
+    xb = _root(-params.delta / params.gamma, params.q)
+    i1 = _exp(log_abs_melnikov_i1(params))
     i2 = melnikov_i2(params)
+    try:
+        well_energy = 0.5 * params.delta * xb * xb + params.gamma * xb**params.q / params.q
+    except OverflowError:
+        well_energy = math.nan
+    if not math.isfinite(well_energy):  # V(x_b) = delta/2*(1 - 2/q)*x_b^2 (one term, no inf - inf)
+        well_energy = -_exp(math.log(-0.5 * params.delta) + math.log1p(-2.0 / params.q)
+                            + 2.0 * (math.log(-params.delta) - math.log(params.gamma)) / (params.q - 2.0))
+    margin = _margin(params, i1, i2, log_abs_melnikov_i1(params), log_melnikov_i2(params))
     return MelnikovScales(
         mu_c=mu_c,
         mu_ratio=ratio,
-        x_max=math.exp(ln_a),
+        x_max=_exp(ln_a),
         separatrix_energy=0.0,
         well_bottom=xb,
-        well_energy=0.5 * params.delta * xb * xb + params.gamma * xb**params.q / params.q,
+        well_energy=well_energy,
         i1_abs=i1,
         i2=i2,
-        margin=params.mu * i1 - params.alpha * i2,
+        margin=margin,
     )

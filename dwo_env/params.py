@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 
 import numpy as np
 
-__all__ = ["OscillatorParams", "FIELDS", "require_double_well"]
+__all__ = ["OscillatorParams", "FIELDS", "require_double_well", "check_number", "check_params",
+           "check_step", "H_OMEGA_MAX"]
 
 #: Order of the fields in :meth:`OscillatorParams.as_array` (the kernels' packing).
 FIELDS = ("alpha", "p", "q", "delta", "gamma", "mu", "omega")
@@ -31,16 +33,91 @@ _RANGES = {
 }
 
 
-def _check_field(name: str, value) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    lo, inclusive, text = _RANGES[name]
-    ok = math.isfinite(value) and (value >= lo if inclusive else value > lo)
+def check_number(name: str, value, *, low: float = -math.inf, high: float = math.inf,
+                 low_open: bool = False, high_open: bool = False, integer: bool = False,
+                 allowed: str | None = None, what: str = ""):
+    """Validate one scalar setting and cast it (the one number validator of the package).
+
+    In the manner of Gymnasium's ``verify_number_and_cast``: a real number (Python int or
+    float, a NumPy integer or floating scalar, any :class:`numbers.Real`) is accepted; a bool,
+    a string, a complex number, None or any other object is refused with ``TypeError``. The
+    value must be finite and inside ``[low, high]`` (ends excluded with ``low_open`` /
+    ``high_open``), else ``ValueError``. Both messages name the field and the allowed range.
+
+    Parameters
+    ----------
+    name : str
+        The field's name, used in the messages (``what`` may prefix it, e.g. "reset option").
+    value : object
+        The value to check.
+    low, high : float
+        Bounds (infinite: unbounded on that side; the value itself must still be finite).
+    low_open, high_open : bool
+        Exclude the bound.
+    integer : bool
+        Require an integer (int or NumPy integer; a float is refused) and return an int.
+    allowed : str, optional
+        Text of the allowed range for the messages (default built from the bounds).
+
+    Returns
+    -------
+    float or int
+        ``float(value)`` (``int(value)`` with ``integer``).
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a real number (or not an integer with ``integer=True``).
+    ValueError
+        If it is not finite or outside the bounds.
+    """
+    label = f"{what} {name}".strip()
+    if allowed is None:
+        parts = []
+        if low > -math.inf:
+            parts.append(f"{name} {'>' if low_open else '>='} {low:g}")
+        if high < math.inf:
+            parts.append(f"{name} {'<' if high_open else '<='} {high:g}")
+        allowed = (" and ".join(parts) + ", finite") if parts else f"finite {name}"
+    kind = "an integer" if integer else "a real number"
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in ("iu" if integer else "iuf"):
+        value = value.item()  # a 0-d real array is read as its scalar
+    ok = isinstance(value, numbers.Integral if integer else numbers.Real) and \
+        not isinstance(value, (bool, np.bool_))
     if not ok:
-        raise ValueError(f"{name}={value!r} is out of range: allowed {text}, finite")
-    return value
+        raise TypeError(f"{label}={value!r} must be {kind} (got {type(value).__name__}); "
+                        f"allowed {allowed}")
+    val = int(value) if integer else float(value)
+    inside = math.isfinite(val) and (val > low if low_open else val >= low) and \
+        (val < high if high_open else val <= high)
+    if not inside:
+        raise ValueError(f"{label}={value!r} is out of range: allowed {allowed}")
+    return val
+
+
+def _check_field(name: str, value) -> float:
+    lo, inclusive, text = _RANGES[name]
+    return check_number(name, value, low=lo, low_open=not inclusive, allowed=f"{text}, finite")
+
+
+def _log_ratio(num: float, den: float, *factors) -> float:
+    """``ln(num/den)`` from the ratio when it is a normal double (one rounding), else from the logs
+    of the factors (``factors = (a, b, c)`` for ``a*b/c``; default ``num, den``)."""
+    r = num / den if den != 0 else math.inf
+    if 2.2250738585072014e-308 <= r < math.inf:
+        return math.log(r)
+    if factors:
+        a, b, c = factors
+        return math.log(a) + math.log(b) - math.log(c)
+    return math.log(num) - math.log(den)
+
+
+def _root(base: float, q: float) -> float:
+    """``base^(1/(q-2))`` for base > 0: +inf where it overflows, 0 where it underflows."""
+    try:
+        return base ** (1.0 / (q - 2.0))
+    except OverflowError:
+        return math.inf
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +147,8 @@ class OscillatorParams:
 
     Raises
     ------
+    TypeError
+        For a value that is not a real number (a bool, a string, None, a complex number ...).
     ValueError
         For any non-finite value or one outside the ranges above, naming the field.
 
@@ -107,15 +186,48 @@ class OscillatorParams:
 
     @property
     def well_bottom(self) -> float:
-        """|x| of the well bottoms, ``(-delta/gamma)^(1/(q-2))`` (double well only)."""
+        """|x| of the well bottoms, ``(-delta/gamma)^(1/(q-2))`` (double well only).
+
+        +inf where the value exceeds the largest double and 0.0 where it underflows (q close to
+        2 with ``-delta/gamma`` away from 1); :attr:`log_well_bottom` is finite there.
+        """
         require_double_well(self)
-        return (-self.delta / self.gamma) ** (1.0 / (self.q - 2.0))
+        return _root(-self.delta / self.gamma, self.q)
 
     @property
     def x_max(self) -> float:
-        """Homoclinic excursion ``(-delta*q/(2*gamma))^(1/(q-2))`` (double well only)."""
+        """Homoclinic excursion ``(-delta*q/(2*gamma))^(1/(q-2))`` (double well only).
+
+        +inf / 0.0 where it over- / underflows, as :attr:`well_bottom`; see :attr:`log_x_max`.
+        """
         require_double_well(self)
-        return (-self.delta * self.q / (2.0 * self.gamma)) ** (1.0 / (self.q - 2.0))
+        return _root(-self.delta * self.q / (2.0 * self.gamma), self.q)
+
+    @property
+    def log_well_bottom(self) -> float:
+        """``ln`` of :attr:`well_bottom`, ``ln(-delta/gamma)/(q-2)`` (finite for every double well)."""
+        require_double_well(self)
+        return _log_ratio(-self.delta, self.gamma) / (self.q - 2.0)
+
+    @property
+    def log_x_max(self) -> float:
+        """``ln`` of :attr:`x_max`, ``ln(-delta*q/(2*gamma))/(q-2)`` (finite for every double well)."""
+        require_double_well(self)
+        return _log_ratio(-self.delta * self.q, 2.0 * self.gamma, -self.delta, 0.5 * self.q, self.gamma) / (self.q - 2.0)
+
+    @property
+    def natural_frequency(self) -> float:
+        """Time scale of the well's own dynamics: ``Omega = sqrt(|delta| + |gamma|*(q-1)*x_s^(q-2))``.
+
+        The largest linear frequency ``sqrt(|V''(x)|)`` for ``|x| <= x_s``, with ``x_s = x_max``
+        (the homoclinic loop) for a double well, where ``gamma*x_max^(q-2) = -delta*q/2`` gives
+        ``Omega^2 = -delta*(1 + q*(q-1)/2)`` exactly, and ``x_s = 1`` otherwise. A fixed RK4 step
+        h must resolve it: the env and the analysis refuse ``h*Omega > H_OMEGA_MAX``
+        (:func:`check_step`).
+        """
+        if self.is_double_well:
+            return math.sqrt(-self.delta * (1.0 + 0.5 * self.q * (self.q - 1.0)))
+        return math.sqrt(abs(self.delta) + abs(self.gamma) * (self.q - 1.0))
 
     def potential(self, x):
         """``V(x) = delta*x^2/2 + gamma*|x|^q/q`` (ndarray or float)."""
@@ -148,10 +260,48 @@ class OscillatorParams:
 
 
 def require_double_well(params: OscillatorParams, what: str = "this quantity") -> None:
-    """Raise ``ValueError`` unless ``params`` describe a double well with a homoclinic orbit."""
+    """Raise ``ValueError`` unless ``params`` describe a double well with a homoclinic orbit
+    (``TypeError`` unless ``params`` is an :class:`OscillatorParams` or has its fields)."""
+    check_params(params, what, duck=True)
     if not params.delta < 0:
         raise ValueError(f"delta={params.delta!r}: {what} needs delta < 0 (a double well with a saddle at x = 0)")
     if not params.gamma > 0:
         raise ValueError(f"gamma={params.gamma!r}: {what} needs gamma > 0 (a confining nonlinear stiffness)")
     if not params.q > 2:
         raise ValueError(f"q={params.q!r}: {what} needs q > 2 (no homoclinic orbit for q <= 2)")
+
+
+def check_params(params, what: str = "this function", *, duck: bool = False) -> "OscillatorParams":
+    """``params`` itself if it is an :class:`OscillatorParams`, else ``TypeError`` naming it.
+
+    With ``duck=True`` any object with the attributes of :data:`FIELDS` passes (the Melnikov
+    functions accept params-like records).
+    """
+    if duck and all(hasattr(params, f) for f in FIELDS):
+        return params
+    if not isinstance(params, OscillatorParams):
+        raise TypeError(f"params={params!r}: {what} needs an OscillatorParams (got "
+                        f"{type(params).__name__}), e.g. OscillatorParams(mu=0.24)")
+    return params
+
+
+#: Largest accepted ``h*Omega`` of a fixed RK4 step h (Omega: :attr:`OscillatorParams.natural_frequency`):
+#: RK4 is stable for a linear oscillator up to h*Omega = 2.83; 1 keeps ~6 steps per well period.
+H_OMEGA_MAX = 1.0
+
+
+def check_step(params: "OscillatorParams", h: float, how: str) -> None:
+    """Refuse an RK4 step ``h`` too long for the well's own time scale (``h*Omega > H_OMEGA_MAX``).
+
+    ``how`` says how h was made (e.g. "T/(control_steps_per_period*substeps) = T/200") and names
+    the settings a user can change; the message names omega too.
+    """
+    omega_n = params.natural_frequency
+    if h * omega_n > H_OMEGA_MAX:
+        need = math.ceil(params.period * omega_n / H_OMEGA_MAX)
+        raise ValueError(
+            f"omega={params.omega!r}: the RK4 step h = {how} = {h:.4g} is too long for the well's own "
+            f"dynamics (natural frequency Omega = {omega_n:.4g}, h*Omega = {h * omega_n:.3g}); allowed "
+            f"h*Omega <= {H_OMEGA_MAX:g}: use at least {need} RK4 steps per forcing period, or "
+            f"omega >= {params.omega * h * omega_n / H_OMEGA_MAX:.4g} "
+            "at this step count")

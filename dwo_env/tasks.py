@@ -91,6 +91,39 @@ def _energy(x, v, delta, gamma, q, qm):
     return 0.5 * v * v + 0.5 * delta * x * x + gamma * (x * sgnpow(x, q - 1.0, qm)) / q
 
 
+@njit(cache=True)
+def _energy_dominant(x, v, delta, gamma, q):
+    """Signed infinity of the energy whose terms overflow with opposite signs (inf - inf).
+
+    The term of largest magnitude (compared in logs) wins: ``v^2/2``, ``delta*x^2/2`` or
+    ``gamma*|x|^q/q``. Only called where :func:`_energy` gave NaN for a finite state.
+    """
+    ax = abs(x)
+    lx = math.log(ax) if ax > 0.0 else -math.inf
+    best, sign = -math.inf, 1.0
+    if v != 0.0:
+        best = 2.0 * math.log(abs(v)) - math.log(2.0)
+    if delta != 0.0 and lx > -math.inf:
+        ld = math.log(0.5 * abs(delta)) + 2.0 * lx
+        if ld > best:
+            best, sign = ld, (1.0 if delta > 0.0 else -1.0)
+    if gamma != 0.0 and lx > -math.inf:
+        lg = math.log(abs(gamma) / q) + q * lx
+        if lg > best:
+            best, sign = lg, (1.0 if gamma > 0.0 else -1.0)
+    return sign * math.inf
+
+
+@njit(cache=True, inline="always")
+def _energy_checked(x, v, delta, gamma, q, qm):
+    """:func:`_energy`, never NaN for a finite state: ``inf - inf`` becomes the dominant term's
+    signed infinity (the value itself is unchanged wherever it is not NaN)."""
+    H = _energy(x, v, delta, gamma, q, qm)
+    if H != H:
+        H = _energy_dominant(x, v, delta, gamma, q)
+    return H
+
+
 @njit(cache=True, inline="always")
 def _clip(y, hi):
     return min(max(y, -hi), hi)
@@ -130,7 +163,7 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma,
         v = v_old
     elif abs(x) > x_bound or abs(v) > v_bound:
         status = 1
-    H = _energy(x, v, delta, gamma, q, qm)
+    H = _energy_checked(x, v, delta, gamma, q, qm)
     cost = 0.0
     if sc[8] != 0.0:
         if task == 0:
@@ -152,7 +185,7 @@ def _post(task, x_old, v_old, x, v, xd, vd, target, target_new, a, delta, gamma,
         w = sc[12] if inside == 1.0 else effort_w
         r = inside - sc[11] * e * e - w * a * a
     if sc[9] != 0.0:
-        H_old = _energy(x_old, v_old, delta, gamma, q, qm)
+        H_old = _energy_checked(x_old, v_old, delta, gamma, q, qm)
         r += sc[10] * _potential_phi(task, x, v, H, target_new, sc) - \
             _potential_phi(task, x_old, v_old, H_old, target, sc)
     return x, v, H, r, cost, status
@@ -250,7 +283,7 @@ def energy_rows(x, v, Pn, qmn):
     """``H(x_i, v_i)`` with per-env parameter rows ``Pn`` (N, 7) and modes ``qmn`` (N,)."""
     out = np.empty(x.shape[0])
     for i in range(x.shape[0]):
-        out[i] = _energy(x[i], v[i], Pn[i, 3], Pn[i, 4], Pn[i, 2], qmn[i])
+        out[i] = _energy_checked(x[i], v[i], Pn[i, 3], Pn[i, 4], Pn[i, 2], qmn[i])
     return out
 
 
@@ -259,7 +292,7 @@ def energy_batch(x, v, delta, gamma, q, qm):
     """``H(x_i, v_i)`` for arrays (same operations as the step kernels; ``qm`` the power mode of q - 1)."""
     out = np.empty(x.shape[0])
     for i in range(x.shape[0]):
-        out[i] = _energy(x[i], v[i], delta, gamma, q, qm)
+        out[i] = _energy_checked(x[i], v[i], delta, gamma, q, qm)
     return out
 
 
@@ -364,8 +397,10 @@ def reset_batch(idx, x0, v0, t0, omega, x, v, c, s, k, buf_x, buf_v):
     """Put envs ``idx`` at ``(x0, v0)`` at time ``t0`` (arrays over ``idx``), in place."""
     x[idx] = x0
     v[idx] = v0
-    c[idx] = np.cos(omega * t0)
-    s[idx] = np.sin(omega * t0)
+    # math.cos/sin of the Python float product, as the single env (NumPy's own cos/sin may
+    # round differently in the last bit)
+    c[idx] = [math.cos(omega * float(t)) for t in np.atleast_1d(t0)]
+    s[idx] = [math.sin(omega * float(t)) for t in np.atleast_1d(t0)]
     k[idx] = 0
     buf_x[:, idx] = x0
     buf_v[:, idx] = v0

@@ -14,7 +14,7 @@ from gymnasium.vector.utils import batch_space
 from . import dynamics, tasks
 from .env import _RESET_OPTIONS, _finite_option, make_settings, melnikov_info
 
-__all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env"]
+__all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env", "check_actions"]
 
 
 class DoubleWellVectorEnv(VectorEnv):
@@ -131,8 +131,8 @@ class DoubleWellVectorEnv(VectorEnv):
             unknown = set(options) - set(_RESET_OPTIONS)
             if unknown:
                 raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed {_RESET_OPTIONS}")
-            x0 = _option_array(options, "x0", x0, idx, self.num_envs)
-            v0 = _option_array(options, "v0", v0, idx, self.num_envs)
+            x0 = _option_array(options, "x0", x0, idx, self.num_envs, st.x_bound, "x_bound")
+            v0 = _option_array(options, "v0", v0, idx, self.num_envs, st.v_bound, "v_bound")
             t0 = _option_array(options, "t0", t0, idx, self.num_envs)
             if "target_well" in options:
                 tw = np.broadcast_to(np.asarray(options["target_well"], dtype=float), (self.num_envs,))[idx]
@@ -216,11 +216,7 @@ class DoubleWellVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("DoubleWellVectorEnv.step() called before reset(); call reset() first")
         N = self.num_envs
-        acts = np.asarray(actions, dtype=np.float64)
-        if acts.shape != (N, 1):
-            if acts.shape != (N,):
-                raise ValueError(f"actions must have shape ({N}, 1), got shape {acts.shape}")
-            acts = acts.reshape(N, 1)
+        acts = check_actions(actions, N)
         st = self.settings
         a, u, x_old, v_old = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
         sat = np.empty(N, dtype=bool)
@@ -291,12 +287,37 @@ class DoubleWellVectorEnv(VectorEnv):
         pass
 
 
-def _option_array(options, name, default, idx, N):
+def check_actions(actions, num_envs: int) -> np.ndarray:
+    """The ``(num_envs, 1)`` float64 actions of a vector-env step (clipping is the kernel's).
+
+    A real array (int or float dtype) of shape ``(num_envs, 1)`` or ``(num_envs,)``; a bool,
+    complex, string or object array raises ``TypeError``, another shape ``ValueError`` (the
+    non-finite check is the step's).
+    """
+    arr = np.asarray(actions)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"actions must be a real array of shape ({num_envs}, 1) (got dtype {arr.dtype}); "
+                        "allowed: finite numbers (clipped to [-1, 1])")
+    if arr.shape != (num_envs, 1):
+        if arr.shape != (num_envs,):
+            raise ValueError(f"actions must have shape ({num_envs}, 1), got shape {arr.shape}")
+        arr = arr.reshape(num_envs, 1)
+    return np.asarray(arr, dtype=np.float64)
+
+
+def _option_array(options, name, default, idx, N, bound=math.inf, bound_name=None):
     if name not in options:
         return default
-    val = np.asarray(options[name], dtype=float)
+    raw = np.asarray(options[name])
+    if raw.dtype.kind not in "iuf":
+        raise TypeError(f"reset option {name}={options[name]!r} must be a real number or a real array "
+                        f"of length num_envs={N} (got dtype {raw.dtype})")
+    val = raw.astype(float)
     if not np.isfinite(val).all():
         raise ValueError(f"reset option {name} must be finite")
+    if bound_name is not None and not np.all(np.abs(val) <= bound):
+        raise ValueError(f"reset option {name}={options[name]!r} is out of range: allowed |{name}| <= "
+                         f"{bound_name} = {bound!r}")
     try:
         return np.broadcast_to(val, (N,))[idx].astype(float)
     except ValueError:
@@ -330,7 +351,7 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs):
             return obs
 
         def step_async(self, actions):
-            self._actions = actions
+            self._actions = check_actions(actions, self.num_envs)
 
         def step_wait(self):
             obs, r, term, trunc, infos = self.venv.step(self._actions)

@@ -2,6 +2,20 @@ import os
 
 import pytest
 
+try:  # hypothesis profiles of the property-based tests (tests/dwo_env/test_fuzz.py)
+    from hypothesis import HealthCheck, settings
+
+    # default: derandomized (the same cases every run) and bounded, so the default run stays fast
+    settings.register_profile("dwo", max_examples=60, deadline=None, derandomize=True,
+                              database=None, print_blob=True,
+                              suppress_health_check=[HealthCheck.too_slow])
+    # DWO_FUZZ_PROFILE=long: random cases, many more of them (minutes)
+    settings.register_profile("long", max_examples=1500, deadline=None, print_blob=True,
+                              suppress_health_check=[HealthCheck.too_slow])
+    settings.load_profile(os.environ.get("DWO_FUZZ_PROFILE", "dwo"))
+except ImportError:  # hypothesis is in the dev extra; test_fuzz.py is skipped without it
+    pass
+
 
 def pytest_collection_modifyitems(config, items):
     if os.environ.get("DWO_EXTENSIVE_TESTS") == "1":

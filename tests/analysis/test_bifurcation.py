@@ -95,3 +95,19 @@ def test_bad_values_for_other_fields():
         lyapunov_sweep(PAPER, "omega", [1.0, 0.0], transient_periods=1, periods=1, **SWEEP)
     with pytest.raises(ValueError, match="phase"):
         bifurcation_diagram(PAPER, "mu", [0.1], transient_periods=1, periods=1, phase=7.0, **SWEEP)
+
+
+def test_sweep_without_a_field_name_is_refused_not_ignored():
+    # lyapunov_sweep(P, None, values) used to return one lane of P, ignoring the values
+    with pytest.raises(TypeError, match="name=None must be the name of the swept"):
+        lyapunov_sweep(PAPER, None, [0.1, 0.2], transient_periods=1, periods=1, **SWEEP)
+    with pytest.raises(TypeError, match="name=None"):
+        bifurcation_diagram(PAPER, None, [0.1, 0.2], transient_periods=1, periods=1, **SWEEP)
+    with pytest.raises(TypeError, match="params=None"):
+        lyapunov_sweep(None, "mu", [0.1], transient_periods=1, periods=1, **SWEEP)
+
+
+def test_sweep_refuses_lanes_whose_step_is_too_long():
+    # omega = 0.01 at 200 steps per period: h = 3.1 against the well's time scale 1/2.4
+    with pytest.raises(ValueError, match=r"omega=0.01: the RK4 step h = T/steps_per_period = T/200"):
+        lyapunov_sweep(PAPER, "omega", [1.1, 0.01], transient_periods=1, periods=1, **SWEEP)

@@ -146,5 +146,27 @@ def test_bad_inputs_name_the_parameter(kw, match):
 
 
 def test_params_must_be_oscillator_params():
-    with pytest.raises(ValueError, match="OscillatorParams"):
+    with pytest.raises(TypeError, match="OscillatorParams"):
         max_lyapunov({"mu": 0.24}, 0.45, 0.1, 1, 2)
+    with pytest.raises(TypeError, match="params=None: max_lyapunov needs an OscillatorParams"):
+        max_lyapunov(None, 0.45, 0.1, 1, 2)
+
+
+def test_step_too_long_for_the_well_is_refused():
+    # omega = 0.015 at 200 RK4 steps per period: h = 2.09, h*Omega = 5 (the well's own time
+    # scale Omega = sqrt(-delta*(1 + q(q-1)/2)) = 2.4): RK4 goes unstable; refused up front
+    P = PAPER.replace(omega=0.015)
+    with pytest.raises(ValueError, match=r"omega=0.015: the RK4 step h = T/steps_per_period"):
+        max_lyapunov(P, 0.45, 0.1, 1, 2)
+    with pytest.raises(ValueError, match="omega=0.015"):
+        lyapunov_spectrum(P.replace(p=1.0), 0.45, 0.1, 1, 2)
+
+
+def test_collapsed_pair_warns_why():
+    # slow forcing (omega = 0.025, 2000 steps per period: h*Omega = 0.3) with the paper's p = 0.5:
+    # the motion comes to rest and the pair collapses to zero distance in finite time, so
+    # lambda_1 = -inf; it must come with a warning saying why (issue 13)
+    P = PAPER.replace(omega=0.025)
+    with pytest.warns(RuntimeWarning, match="collapsed to exactly the same state"):
+        lam = max_lyapunov(P, 0.45, 0.1, 0, 5, steps_per_period=2000)
+    assert lam == -np.inf

@@ -7,6 +7,7 @@ import pytest
 
 import dwo_env
 from dwo_env.env import DoubleWellEnv
+from dwo_env.vector_env import DoubleWellVectorEnv
 
 
 @pytest.fixture(params=["suppress", "jump"])
@@ -125,8 +126,8 @@ def test_truncation_by_time_limit():
 
 
 def test_divergence_terminates_without_nan():
-    # gamma < 0: the quartic term pushes outward, the trajectory escapes
-    env = gym.make("DoubleWell-v0", gamma=-1.0, q=4.0, x_bound=5.0, v_bound=50.0, substeps=2)
+    # a force far beyond the barrier pushes the trajectory out of the bounds
+    env = gym.make("DoubleWell-v0", q=4.0, u_max=1000.0, x_bound=5.0, v_bound=50.0, substeps=2)
     obs, _ = env.reset(options={"x0": 2.0, "v0": 1.0})
     for _ in range(2000):
         obs, r, term, trunc, info = env.step(np.ones(1, np.float32))
@@ -138,9 +139,8 @@ def test_divergence_terminates_without_nan():
 
 
 def test_non_finite_state_never_reported():
-    # a huge step makes RK4 blow up to inf/nan in one interval
-    env = DoubleWellEnv(gamma=-10.0, q=6.0, x_bound=1e30, v_bound=1e30, substeps=1,
-                        control_steps_per_period=1)
+    # a huge state makes the stiff restoring force 10*x^5 blow RK4 up to inf/nan in one interval
+    env = DoubleWellEnv(gamma=10.0, q=6.0, x_bound=1e30, v_bound=1e30)
     env.reset(options={"x0": 1e20, "v0": 0.0})
     for _ in range(10):
         obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
@@ -152,15 +152,27 @@ def test_non_finite_state_never_reported():
 
 @pytest.mark.parametrize("kw,match", [
     ({"u_max": 0.0}, "u_max"), ({"u_max": -1.0}, "u_max"), ({"u_max": np.nan}, "u_max"),
-    ({"substeps": 0}, "substeps"), ({"substeps": 2.5}, "substeps"),
+    ({"substeps": 0}, "substeps"),
     ({"control_steps_per_period": 0}, "control_steps_per_period"), ({"max_periods": 0}, "max_periods"),
     ({"task": "dance"}, "task"), ({"x_bound": -1}, "x_bound"), ({"omega": 0.0}, "omega"),
     ({"p": -1.0}, "p"), ({"alpha": np.inf}, "alpha"), ({"bogus": 1}, "bogus"),
     ({"render_mode": "ansi"}, "render_mode"), ({"effort_weight": -1.0}, "effort_weight"),
-    ({"shaping": "yes"}, "shaping"),
 ])
 def test_bad_kwargs(kw, match):
     with pytest.raises(ValueError, match=match):
+        DoubleWellEnv(**kw)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"substeps": 2.5}, "substeps=2.5 must be an integer"), ({"shaping": "yes"}, "shaping"),
+    ({"u_max": "0.1"}, "u_max='0.1' must be a real number"), ({"max_periods": True}, "max_periods"),
+    ({"mu": True}, "mu=True must be a real number"), ({"alpha": "0.5"}, "alpha"),
+    ({"task": ["suppress"]}, r"task=\['suppress'\] must be a string"),
+    ({"observe_params": 5}, "observe_params=5 must be a field name or a sequence"),
+    ({"randomize": {"mu": (0.1, "0.2")}}, "randomize"), ({"init_x": 1j}, "init_x"),
+])
+def test_wrong_types_raise_type_error(kw, match):
+    with pytest.raises(TypeError, match=match):
         DoubleWellEnv(**kw)
 
 
@@ -304,3 +316,126 @@ def test_hold_effort_weight_prices_captured_steps():
     assert DoubleWellEnv(task="jump").settings.hold_effort == DoubleWellEnv(task="jump").settings.effort
     with pytest.raises(ValueError, match="hold_effort_weight"):
         DoubleWellEnv(task="jump", hold_effort_weight=-1.0)
+
+
+# ------------------------------------------------------------------ issue 13 / 12: loose input
+@pytest.mark.parametrize("action", [np.array([True]), np.array([1 + 2j]), np.array([object()], dtype=object),
+                                    "0.5", np.array(["0.5"]), None, [None]])
+def test_non_real_actions_are_type_errors(action):
+    env = DoubleWellEnv()
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="must be a real number or a real array of shape"):
+        env.step(action)
+
+
+def test_real_actions_of_any_real_dtype_are_clipped():
+    env = DoubleWellEnv()
+    for a in (np.array([3], dtype=np.int64), np.array([3.0], dtype=np.float16), 3.0, np.float64(3.0)):
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(a)
+        assert info["u"] == env.u_max and info["saturated"]
+
+
+def test_unbounded_potential_is_refused():
+    # issue 12: q = 1.5 with delta < 0 (the quadratic term wins: V -> -inf) was accepted silently
+    with pytest.raises(ValueError, match=r"q=1.5, delta=-2.0, gamma=1.5: the potential .* unbounded below"):
+        gym.make("DoubleWell-v0", q=1.5)
+    with pytest.raises(ValueError, match="unbounded below"):
+        DoubleWellEnv(q=4.0, gamma=-1.0)
+    DoubleWellEnv(q=1.5, delta=1.0)  # a single well with the soft restoring force confines
+
+
+@pytest.mark.parametrize("opt,match", [({"x0": 100.0}, r"x0=100.0 is out of range: allowed \|x0\| <= x_bound = 10.0"),
+                                       ({"v0": -11.0}, r"v0=-11.0 is out of range: allowed \|v0\| <= v_bound"),
+                                       ({"t0": np.nan}, "t0")])
+def test_reset_options_outside_the_bounds_are_refused(opt, match):
+    env = DoubleWellEnv()
+    with pytest.raises(ValueError, match=match):
+        env.reset(options=opt)
+    venv = DoubleWellVectorEnv(2)
+    with pytest.raises(ValueError, match=next(iter(opt))):
+        venv.reset(options=opt)
+
+
+def test_reset_option_types_and_target_bool():
+    env = DoubleWellEnv(task="jump")
+    with pytest.raises(TypeError, match="reset option x0='1' must be a real number"):
+        env.reset(options={"x0": "1"})
+    with pytest.raises(ValueError, match="target_well=True"):
+        env.reset(options={"target_well": True})
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"init_x": 11.0}, r"init_x=11.0 is out of range: allowed 0 <= init_x <= x_bound = 10.0"),
+    ({"init_x": 1e308}, "init_x"),
+    ({"x_bound": 1.0}, r"init_x=1.5 \(the default\) exceeds x_bound=1.0"),
+    ({"init_v": 2.0, "v_bound": 1.0}, "init_v=2.0 is out of range"),
+    ({"max_periods": 1e308}, r"max_periods=1e\+308 is out of range: allowed max_periods\*control_steps_per_period <= 1e15"),
+    ({"command_periods": 1e308}, r"command_periods=1e\+308 is out of range"),
+    ({"control_steps_per_period": 10**12}, "control_steps_per_period=1000000000000 is out of range"),
+    ({"substeps": 10**7}, "substeps"),
+    ({"effort_weight": 1e308}, "effort_weight"),
+    ({"termination_penalty": 1e7}, "termination_penalty"),
+])
+def test_documented_bounds_of_the_settings(kw, match):
+    with pytest.raises(ValueError, match=match):
+        DoubleWellEnv(**kw)
+    with pytest.raises(ValueError, match=match):
+        DoubleWellVectorEnv(2, **kw)
+
+
+def test_settings_at_their_bounds_work():
+    env = DoubleWellEnv(max_periods=1e13, command_periods=1e13, init_x=10.0, x_bound=10.0)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    obs, r, *_ = env.step(np.zeros(1))
+    assert np.isfinite(r) and env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("omega", [0.015, 0.005])
+def test_small_omega_with_too_long_a_step_is_refused(omega):
+    # issue 13: at 200 RK4 steps per period the step T/200 outgrows the well's own time scale
+    with pytest.raises(ValueError, match=rf"omega={omega}: the RK4 step h = T/\(control_steps_per_period\*substeps\)"):
+        DoubleWellEnv(omega=omega)
+    with pytest.raises(ValueError, match=f"omega={omega}"):
+        DoubleWellVectorEnv(2, omega=omega)
+
+
+def test_small_omega_with_enough_substeps_runs_finite():
+    env = DoubleWellEnv(omega=0.015, substeps=200)  # h*Omega = 0.25
+    env.reset(seed=0)
+    for _ in range(200):
+        obs, r, term, _, info = env.step(np.zeros(1))
+        assert not term and np.isfinite(r) and env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("task", ["suppress", "jump"])
+@pytest.mark.parametrize("q", [2.000001, 2.0001, 2.01])
+def test_q_close_to_two_runs_without_zero_division(task, q):
+    # issue 13: ZeroDivisionError in step and a -inf jump reward; with gamma = q and delta = -2
+    # the excursion x_max = 1 exactly for every q
+    env = DoubleWellEnv(task=task, q=q, guide_weight=0.5 if task == "jump" else 0.0, shaping=True)
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    for _ in range(100):
+        obs, r, term, trunc, info = env.step(np.ones(1))
+        assert np.isfinite(r) and env.observation_space.contains(obs)
+        assert not np.isnan(info["energy"]) and not np.isnan(info["mu_c"]) and not np.isnan(info["mu_ratio"])
+        if term:
+            break
+
+
+def test_q_close_to_two_with_an_astronomical_well_is_refused():
+    with pytest.raises(ValueError, match=r"q=2.000001, delta=-3.0.*allowed 1e-50 <= x_b, x_max <= 1e50"):
+        DoubleWellEnv(q=2.000001, delta=-3.0)
+    with pytest.raises(ValueError, match="randomize=.*allowed 1e-50 <= x_b, x_max <= 1e50"):
+        DoubleWellEnv(delta=-3.0, randomize={"q": (2.001, 2.5)})
+
+
+def test_energy_is_never_nan_when_its_terms_overflow():
+    # a state within x_bound = 1e30 whose delta*x^2 and gamma*|x|^q both overflow (opposite signs)
+    env = DoubleWellEnv(q=12.0, x_bound=1e30, v_bound=1e30, init_x=0.0, init_v=0.0)
+    _, info = env.reset(options={"x0": 1e29, "v0": 0.0})
+    assert info["energy"] == np.inf  # gamma*|x|^q/q dominates
+    obs, r, term, _, info = env.step(np.zeros(1))
+    assert term and np.isfinite(r) and not np.isnan(info["energy"])

@@ -556,3 +556,73 @@ def test_melnikov_scales():
     assert s0.mu_c == 0.0 and s0.mu_ratio == math.inf
     assert M.melnikov_scales(prm.replace(alpha=0.0, mu=0.0)).mu_ratio == 0.0
     assert M.melnikov_scales(prm.replace(mu=0.0)).mu_ratio == 0.0
+
+
+# ------------------------------------------------------------------ issue 13: edges and bad input
+@pytest.mark.parametrize("fn", [M.critical_amplitude, M.log_critical_amplitude, M.melnikov_scales,
+                                M.melnikov_i2, M.log_melnikov_i2, M.melnikov_i1, M.log_abs_melnikov_i1,
+                                M.homoclinic_excursion, M.separatrix_energy, M.melnikov_margin,
+                                M.orbit_quadrature, M.critical_amplitude_closed_form])
+def test_params_none_is_a_clear_type_error(fn):
+    with pytest.raises(TypeError, match=r"params=None: .* needs an OscillatorParams"):
+        fn(None)
+
+
+def test_params_none_in_functions_with_more_arguments():
+    with pytest.raises(TypeError, match="params=None"):
+        M.melnikov_function(None, 0.0)
+    with pytest.raises(TypeError, match="params=None"):
+        M.homoclinic_orbit(None, [0.0])
+    with pytest.raises(TypeError, match="params=None"):
+        M.controlled_melnikov(None, None, [0.0])
+    with pytest.raises(TypeError, match="params=None"):
+        M.melnikov_zeros(None)
+
+
+@pytest.mark.parametrize("t0", [math.nan, math.inf, [0.0, math.nan]])
+def test_melnikov_function_refuses_non_finite_t0(t0):
+    with pytest.raises(ValueError, match="t0=.*needs finite t0"):
+        M.melnikov_function(OscillatorParams(), t0)
+
+
+@pytest.mark.parametrize("q", [2.000001, 2.00001, 2.0001, 2.001, 2.01])
+@pytest.mark.parametrize("delta", [-2.0, -3.0, -1.0])
+def test_q_close_to_two_never_raises_overflow_nor_nan(q, delta):
+    # issue 13: OverflowError in the derived lengths for q in (2, 2.01]
+    P = OscillatorParams(q=q, delta=delta)
+    sc = M.melnikov_scales(P)
+    for name, val in vars(sc).items():
+        assert not math.isnan(val), name
+    # x_max = (-delta/2)^(1/(q-2)) with gamma = q: 1 for delta = -2; huge / tiny otherwise
+    expected_log = math.log(-delta / 2.0) / (q - 2.0)
+    assert math.isclose(P.log_x_max, expected_log, rel_tol=1e-9, abs_tol=1e-9)
+    if abs(expected_log) < 700:
+        assert math.isclose(sc.x_max, math.exp(expected_log), rel_tol=1e-6)
+    else:
+        assert sc.x_max == (math.inf if expected_log > 0 else 0.0)
+    mu_c = M.critical_amplitude(P)
+    assert mu_c > 0 and not math.isnan(mu_c)
+    assert not math.isnan(M.melnikov_margin(P))
+    assert not np.any(np.isnan(M.melnikov_function(P, np.linspace(0, 6, 5), branch=None)))
+
+
+def test_mu_c_is_plus_inf_only_where_it_truly_overflows():
+    # |I1| ~ exp(-pi*k/2), k = omega*nu/sqrt(-delta): at omega = 1e4 ln mu_c is ~ 1.1e4
+    P = OscillatorParams(omega=1e4)
+    ln_mu = M.log_critical_amplitude(P)
+    assert 700 < ln_mu < math.inf
+    assert M.critical_amplitude(P) == math.inf
+    assert M.melnikov_scales(P).mu_ratio == 0.0
+
+
+def test_alpha_zero_gives_mu_c_zero_for_every_omega():
+    P = OscillatorParams(alpha=0.0)
+    assert M.critical_amplitude(P) == 0.0
+    np.testing.assert_array_equal(M.critical_amplitude(P, omega=np.array([0.5, 1e4])), [0.0, 0.0])
+
+
+def test_huge_damping_exponent_gives_no_nan():
+    # p = 1e200: lgamma's inf - inf in B((p+2)/2, (p+1)nu/2) fell back to NaN before
+    P = OscillatorParams(p=1e200)
+    assert not math.isnan(M.log_melnikov_i2(P))
+    assert not math.isnan(M.critical_amplitude(P))

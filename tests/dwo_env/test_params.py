@@ -51,7 +51,7 @@ def test_out_of_range_rejected_with_range(field, bad):
 
 
 def test_non_number_rejected():
-    with pytest.raises(ValueError, match="alpha"):
+    with pytest.raises(TypeError, match="alpha"):
         OscillatorParams(alpha="abc")
 
 
@@ -79,3 +79,41 @@ def test_scales_of_papers_case():
 def test_pickle_roundtrip():
     P = OscillatorParams(mu=0.3)
     assert pickle.loads(pickle.dumps(P)) == P
+
+
+# ------------------------------------------------------------------ issue 13: types, edges
+@pytest.mark.parametrize("field", FIELDS)
+@pytest.mark.parametrize("bad", [True, np.bool_(False), "0.5", 1j, [0.5], object()])
+def test_wrong_types_rejected_naming_field(field, bad):
+    with pytest.raises(TypeError, match=rf"^{field}=.* must be a real number"):
+        OscillatorParams(**{field: bad})
+
+
+def test_numpy_scalars_and_zero_d_arrays_are_numbers():
+    P = OscillatorParams(mu=np.float32(0.25), omega=np.int64(2), alpha=np.array(0.2))
+    assert (P.mu, P.omega, P.alpha) == (0.25, 2.0, 0.2)
+    assert all(type(getattr(P, f)) is float for f in FIELDS)
+
+
+@pytest.mark.parametrize("q,delta", [(2.000001, -3.0), (2.000001, -1.0), (2.0001, -2.5), (2.01, -50.0)])
+def test_scales_near_q_two_are_log_safe(q, delta):
+    # x_max = (-delta*q/(2*gamma))^(1/(q-2)) overflowed with OverflowError (issue 13)
+    P = OscillatorParams(q=q, delta=delta)
+    ln_xmax = math.log(-delta / 2.0) / (q - 2.0)
+    ln_xb = math.log(-delta / q) / (q - 2.0)
+    assert math.isclose(P.log_x_max, ln_xmax, rel_tol=1e-9)
+    assert math.isclose(P.log_well_bottom, ln_xb, rel_tol=1e-9)
+    for val, ln in ((P.x_max, ln_xmax), (P.well_bottom, ln_xb)):
+        if ln > 709.8:
+            assert val == math.inf
+        elif ln < -745.2:
+            assert val == 0.0
+        else:
+            assert math.isclose(val, math.exp(ln), rel_tol=1e-6)
+
+
+def test_natural_frequency_of_the_paper_case():
+    # Omega^2 = -delta*(1 + q(q-1)/2) = 2*(1 + 1.875)
+    assert math.isclose(OscillatorParams().natural_frequency, math.sqrt(5.75), rel_tol=1e-15)
+    # single well: sqrt(|delta| + |gamma|*(q-1))
+    assert OscillatorParams(delta=1.0, gamma=2.0, q=3.0).natural_frequency == math.sqrt(5.0)

@@ -100,8 +100,6 @@ def test_observe_fixed_params_and_space():
 @pytest.mark.parametrize("kw, match", [
     ({"randomize": {"omega": (1.0, 1.2)}}, "omega"),
     ({"randomize": {"mu": (0.3, 0.2)}}, "low <= high"),
-    ({"randomize": {"mu": 0.3}}, "pair"),
-    ({"randomize": [("mu", 0.1, 0.2)]}, "dict"),
     ({"randomize": {"q": (1.5, 3.0)}}, "double well"),
     ({"randomize": {"alpha": (-1.0, 0.1)}}, "alpha"),
     ({"randomize": {"mu": (0.1, float("nan"))}}, "finite"),
@@ -111,4 +109,16 @@ def test_bad_randomize_arguments(kw, match):
     with pytest.raises(ValueError, match=match):
         DoubleWellEnv(task="suppress", **kw)
     with pytest.raises(ValueError, match=match):
+        DoubleWellVectorEnv(2, task="suppress", **kw)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"randomize": {"mu": 0.3}}, "pair"),
+    ({"randomize": [("mu", 0.1, 0.2)]}, "dict"),
+    ({"randomize": {"mu": (True, 0.3)}}, "must be a real number"),
+])
+def test_randomize_of_the_wrong_type(kw, match):
+    with pytest.raises(TypeError, match=match):
+        DoubleWellEnv(task="suppress", **kw)
+    with pytest.raises(TypeError, match=match):
         DoubleWellVectorEnv(2, task="suppress", **kw)

@@ -96,3 +96,47 @@ def test_sb3_adapter_runs_ppo_and_passes_vecenv_checks():
     assert r.dtype == np.float32 and dones.dtype == bool
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(256)
+
+
+# ------------------------------------------------------------------ issue 13 / 12: actions, options
+@pytest.mark.parametrize("actions", [np.ones((3, 1), bool), np.ones((3, 1), complex),
+                                     np.array([[object()]] * 3, dtype=object), np.array([["0.5"]] * 3)])
+def test_vector_env_refuses_non_real_actions(actions):
+    venv = DoubleWellVectorEnv(3)
+    venv.reset(seed=0)
+    with pytest.raises(TypeError, match=r"actions must be a real array of shape \(3, 1\)"):
+        venv.step(actions)
+
+
+@pytest.mark.parametrize("shape", [(3, 2), (1, 3), (2,), (3, 1, 1), ()])
+def test_vector_env_and_sb3_adapter_refuse_wrong_shapes(shape):
+    venv = DoubleWellVectorEnv(3)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions must have shape \(3, 1\)"):
+        venv.step(np.zeros(shape))
+    pytest.importorskip("stable_baselines3")
+    sb3 = make_sb3_vec_env(num_envs=3, seed=0)
+    sb3.reset()
+    with pytest.raises(ValueError, match=r"actions must have shape \(3, 1\)"):
+        sb3.step_async(np.zeros(shape))
+    with pytest.raises(TypeError, match="actions must be a real array"):
+        sb3.step_async(np.ones((3, 1), bool))
+
+
+def test_vector_reset_with_t0_equals_single_env_bitwise():
+    # the phase of a reset at t0 used NumPy's cos/sin (last-bit differences from math.cos)
+    t0 = np.array([0.3, 1.7, 123.456])
+    venv = DoubleWellVectorEnv(3)
+    vobs, _ = venv.reset(seed=5, options={"t0": t0})
+    for i in range(3):
+        env = DoubleWellEnv()
+        obs, _ = env.reset(seed=5 + i, options={"t0": float(t0[i])})
+        assert obs.tobytes() == vobs[i].tobytes()
+    for _ in range(30):
+        vobs, vr, *_ = venv.step(np.full((3, 1), 0.3, np.float32))
+    for i in range(3):
+        env = DoubleWellEnv()
+        env.reset(seed=5 + i, options={"t0": float(t0[i])})
+        for _ in range(30):
+            obs, r, *_ = env.step(np.array([0.3], np.float32))
+        assert obs.tobytes() == vobs[i].tobytes() and np.float64(r).tobytes() == vr[i].tobytes()
