@@ -10,7 +10,8 @@ try:  # hypothesis profiles of the property-based tests (tests/dwo_env/test_fuzz
                               database=None, print_blob=True,
                               suppress_health_check=[HealthCheck.too_slow])
     # DWO_FUZZ_PROFILE=long: random cases, many more of them (minutes)
-    settings.register_profile("long", max_examples=1500, deadline=None, print_blob=True,
+    settings.register_profile("long", max_examples=int(os.environ.get("DWO_FUZZ_EXAMPLES", "1500")),
+                              deadline=None, print_blob=True,
                               suppress_health_check=[HealthCheck.too_slow])
     settings.load_profile(os.environ.get("DWO_FUZZ_PROFILE", "dwo"))
 except ImportError:  # hypothesis is in the dev extra; test_fuzz.py is skipped without it
