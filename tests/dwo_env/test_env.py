@@ -233,7 +233,7 @@ def test_render_human_draws_the_state_and_paces_at_render_fps(monkeypatch):
     env = gym.make("DoubleWell-v0", render_mode="human")
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(1, np.float32))
-    fig = env.unwrapped._fig
+    fig = env.unwrapped._renderer.fig
     assert fig is not None and plt.fignum_exists(fig.number)  # a pyplot window
     (ax,) = fig.axes
     marker = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
