@@ -20,6 +20,7 @@ nav:
       - analysis: api/analysis.md
       - agents: api/agents.md
   - Agents and results: agents.md
+  - Non-invasive control: noninvasive.md
   - Chaos diagnostics: diagnostics.md
   - Sweeps and maps: sweeps.md
   - Paper corrections (Melnikov): melnikov.md

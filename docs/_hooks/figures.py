@@ -13,8 +13,9 @@ _LINK = re.compile(r"\]\(\.\./figures/")
 
 
 def on_files(files, config):
-    for png in sorted((_ROOT / "figures").glob("*.png")):
-        files.append(File(f"figures/{png.name}", str(_ROOT), config["site_dir"], config["use_directory_urls"]))
+    for png in sorted((_ROOT / "figures").rglob("*.png")):
+        rel = png.relative_to(_ROOT).as_posix()
+        files.append(File(rel, str(_ROOT), config["site_dir"], config["use_directory_urls"]))
     return files
 
 

@@ -412,7 +412,7 @@ def test_safety_cost_is_one_on_termination(task):
     # leaving the box ends the episode with cost 1 (documented), even from a state that the
     # non-terminal rules call safe: below the barrier (H < 0) and inside the homoclinic
     # excursion (|x| < x_max = 1); the box x_bound = 0.7 holds the well bottom 0.64
-    kw = dict(task=task, mu=0.0, x_bound=0.7, termination_penalty=7.0)
+    kw = dict(task=task, mu=0.0, x_bound=0.7, init_x=0.7, termination_penalty=7.0)
     env = gym.make("DoubleWell-v0", **kw)
     env.reset(options={"x0": 0.68, "v0": 0.2})
     _, r, term, _, info = env.step(np.zeros(1, np.float32))
@@ -436,10 +436,12 @@ def test_safety_cost_is_one_on_termination(task):
 
 def test_safety_cost_stays_zero_on_termination_without_a_double_well():
     # "always 0 for a single-well system", termination included
-    env = gym.make("DoubleWell-v0", delta=1.0, gamma=0.0, q=2.0, p=1.0, mu=0.0, x_bound=0.5)
+    env = gym.make("DoubleWell-v0", delta=1.0, gamma=0.0, q=2.0, p=1.0, mu=0.0, x_bound=0.5, init_x=0.5)
     env.reset(options={"x0": 0.45, "v0": 2.0})
     _, _, term, _, info = env.step(np.zeros(1, np.float32))
     assert term and info["termination"] == "out_of_bounds" and info["cost"] == 0.0
+
+
 # ------------------------------------------------------------------ issue 13 / 12: loose input
 @pytest.mark.parametrize("action", [np.array([True]), np.array([1 + 2j]), np.array([object()], dtype=object),
                                     "0.5", np.array(["0.5"]), None, [None]])

@@ -30,7 +30,7 @@ def _same_info(a: dict, b: dict, where: str):
 
 
 @pytest.mark.parametrize("task,mu,extra", [("suppress", 0.24, {}), ("jump", 0.05, {}),
-                                           ("suppress", 0.6, {"x_bound": 1.2})])
+                                           ("suppress", 0.6, {"x_bound": 1.2, "init_x": 1.2})])
 def test_adapter_matches_dummy_vec_env_of_single_envs(task, mu, extra):
     # short episodes: truncations (max_periods) and, with a tight x_bound, terminations happen
     N, steps = 3, 130

@@ -116,7 +116,9 @@ def test_native_vector_env_matches_gymnasium_sync_vector_env():
             assert data_equivalence(xa, xb, exact=True), (step, name, xa, xb)
         # every info value of the sync env, where its mask is set, is the native env's
         # (the native env reports "cost" in reset rows too, where the sync env has none)
-        keys = [k for k in b[4] if not k.startswith("_")]
+        # ("TimeLimit.truncated" is added by rl-zoo3's patch of gymnasium's TimeLimit once
+        # rl_zoo3 has been imported in this process: a wrapper's key, not the env's)
+        keys = [k for k in b[4] if not k.startswith("_") and k != "TimeLimit.truncated"]
         assert {"x", "v", "t", "u", "energy", "well", "target_well"} <= set(keys)
         for key in keys:
             m = b[4]["_" + key]
