@@ -42,6 +42,15 @@ DEFAULTS = dict(mu=0.24, u_max=0.1, radius=0.1, R=1000.0, max_period=2, effort_s
                 time_weight=0.1, max_periods=50)
 
 
+#: How the shipped agent was obtained (its model card's history).
+HISTORY = ("Six PPO runs over the locks' radius (0.1, 0.05, 0.03, 0.02 twice, 0.015) and the reward "
+           "weights, each evaluated on 32 starts of seed 0 against the same locks with u = 0 away "
+           "from the orbits (docs/noninvasive.md); this one (r = 0.02, time_weight 0.01) came "
+           "closest to the targets relative to the tuned single-orbit OGY on those starts. On the "
+           "evaluation starts (seed 1000) it is as cheap as tuned OGY and 3.6x faster, but "
+           "indistinguishable from OGY on all UPOs at once.")
+
+
 def upo_locks(params: OscillatorParams, u_max: float, *, max_period: int = 2, radius: float = 0.1,
               R: float = 1000.0, control_steps_per_period: int = 20, substeps: int = 10,
               orbits=None) -> list[OGY]:
@@ -189,7 +198,7 @@ def train_approach(*, timesteps: int = 1_000_000, seed: int = 0, out: str = "run
     cfg = {"algo": "ppo", "seed": seed, "timesteps": int(timesteps), "env_kwargs": env_kwargs,
            "log_std_init": log_std_init,
            "reward": {"effort_scale": effort_scale, "time_weight": time_weight},
-           "hyperparams": {k: v for k, v in hp.items() if k != "env_kwargs"},
+           "hyperparams": {k: v for k, v in hp.items() if k not in ("env_kwargs", "n_timesteps")},
            "locks": lock_spec(locks)}
     t0 = time.perf_counter()
     model.learn(int(timesteps), progress_bar=progress_bar)
@@ -220,6 +229,7 @@ def package(run: str | Path, name: str = "suppress_noninvasive", *, n: int = 32,
 
     run = Path(run)
     cfg = json.loads((run / "config.json").read_text())
+    cfg["hyperparams"].pop("n_timesteps", None)  # the yml's budget; the run's is cfg["timesteps"]
     env_kwargs = cfg["env_kwargs"]
     P = OscillatorParams(mu=env_kwargs["mu"])
     model = PPO.load(run / "model.zip", device="cpu")
@@ -278,7 +288,7 @@ def main(argv=None):
                     help="ship RUN as agents/pretrained/suppress_noninvasive instead of training")
     args = ap.parse_args(argv)
     if args.package:
-        meta = package(args.package)
+        meta = package(args.package, history=HISTORY)
         print(json.dumps(meta["evaluation"]["metrics"], indent=1, default=float))
         return
     run = train_approach(timesteps=args.timesteps, seed=args.seed, out=args.out,

@@ -112,13 +112,15 @@ def plot_scatter(results, periods, path):
         ax.scatter(t[cap], e[cap], s=14, color=col, label=f"{r.name} ({cap.mean():.0%} captured)")
         # never captured: drawn at the right edge
         ax.scatter(periods * (1.08 + 0.04 * rng.random((~cap).sum())), e[~cap], s=14, marker="x", color=col)
+        if cap.mean() >= 0.5:  # the medians (time over all starts: finite when half are captured)
+            ax.scatter([np.median(t)], [np.median(e)], s=160, marker="*", color=col, edgecolor="k", zorder=5)
     ax.axvline(periods, color="0.5", lw=0.8, ls=":")
     ax.text(periods * 1.1, 2e-7, "never\ncaptured", ha="center", fontsize=8)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("time to capture (forcing periods; period <= 6 and |u| <= 1e-4 to the end)")
     ax.set_ylabel("total effort  int u^2 dt  over the horizon")
-    ax.set_title(f"mu = 0.24, u_max = 0.1: one point per start, {periods} periods")
+    ax.set_title(f"mu = 0.24, u_max = 0.1: one point per start, {periods} periods (stars: medians)")
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -167,6 +169,54 @@ def generalization(mus, n, periods, seed):
     return rows
 
 
+def median_intervals(results, reference="agent suppress_noninvasive"):
+    """Bootstrap 95% intervals of the median time and effort of every captured policy, and the
+    paired comparison (same starts) of ``reference`` with each: the fraction of starts where it
+    is cheaper / faster and the Wilcoxon signed-rank p-value. Returns the text."""
+    from scipy.stats import bootstrap, wilcoxon
+
+    def ci(a):
+        a = np.asarray(a, float)
+        if not np.all(np.isfinite(a)):
+            return "n/a"
+        r = bootstrap((a,), np.median, confidence_level=0.95, n_resamples=4000, method="percentile",
+                      random_state=np.random.default_rng(0)).confidence_interval
+        return f"{np.median(a):.3g} [{r.low:.3g}, {r.high:.3g}]"
+
+    ref = next((r for r in results if r.name == reference), None)
+    lines = ["| policy | median t_capture [95% CI] | median effort [95% CI] | agent cheaper on | "
+             "agent faster on | Wilcoxon p (effort, time) |", "|---|---|---|---|---|---|"]
+    for r in results:
+        t = np.asarray(r.per_ic["capture_time"], float)
+        e = np.asarray(r.per_ic["effort"], float)
+        if not np.isfinite(t).all():
+            continue
+        row = [r.name, ci(t), ci(e)]
+        if ref is not None and r is not ref:
+            tr = np.asarray(ref.per_ic["capture_time"], float)
+            er = np.asarray(ref.per_ic["effort"], float)
+            row += [f"{np.mean(er < e):.2f}", f"{np.mean(tr < t):.2f}",
+                    f"{wilcoxon(er, e).pvalue:.2g}, {wilcoxon(tr, t).pvalue:.2g}"]
+        else:
+            row += ["", "", ""]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+class _Saved:
+    """An EvalResult's name and per-start arrays, read back from ``per_start_*.npz``."""
+
+    def __init__(self, name, per_ic):
+        self.name, self.per_ic = name, per_ic
+
+
+def load_per_start(path):
+    z = np.load(path)
+    names = list(z["names"])
+    return [_Saved(str(n), {k.split(":", 1)[1]: z[k] for k in z.files if k.startswith(f"{i}:")})
+            for i, n in enumerate(names)]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="figures/noninvasive")
@@ -174,9 +224,20 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--long", type=int, default=2000)
     ap.add_argument("--only", choices=("compare", "generalize", "all"), default="all")
+    ap.add_argument("--replot", action="store_true",
+                    help="redraw the effort-vs-time figures from the saved per-start arrays")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.replot:
+        saved = load_per_start(out / "per_start_500.npz")
+        plot_scatter(saved, 500, out / "effort_vs_time.png")
+        tab = median_intervals(saved)
+        print(tab)
+        (out / "table_medians_500.md").write_text(tab + "\n")
+        plot_scatter(load_per_start(out / f"per_start_{args.long}.npz"), args.long,
+                     out / "effort_vs_time_long.png")
+        return
     P = OscillatorParams(**{k: v for k, v in KW.items() if k == "mu"})
     if args.only in ("generalize", "all"):
         res = generalization((0.21, 0.35), args.n, 500, args.seed)
@@ -194,6 +255,9 @@ def main(argv=None):
         save_per_start(res, out / f"per_start_{periods}.npz")
         if periods == 500:
             plot_scatter(res, periods, out / "effort_vs_time.png")
+            tab = median_intervals(res)
+            print(tab)
+            (out / "table_medians_500.md").write_text(tab + "\n")
         else:
             plot_long(res, out / "long_horizon.png")
             plot_scatter(res, periods, out / "effort_vs_time_long.png")

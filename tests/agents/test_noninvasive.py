@@ -53,3 +53,21 @@ def test_tuned_ogy_settings_load():
     assert not single.orbit.stable and np.abs(single.closed_loop_multipliers()).max() < 1
     with pytest.raises(ValueError, match="which"):
         tuned_ogy(P, 0.1, "best")
+
+
+def test_shipped_noninvasive_agent_loads_as_a_lock_over_the_network():
+    from agents import pretrained
+
+    agent = pretrained.load("suppress_noninvasive")
+    card = pretrained.card("suppress_noninvasive")
+    assert isinstance(agent, OGYLock) and len(agent.locks) == len(card["locks"])
+    assert card["evaluation"]["metrics"]["captured"] >= 0.95
+    # on a lock's orbit the force is the lock's (~0); far from every orbit it is the network's
+    lock = agent.locks[0]
+    on = np.array([[*lock.ref[0], 1.0, 0.0, 0.0, 0.0]], np.float32)
+    a, _ = agent.predict(on[0])
+    assert abs(float(a[0])) * agent.u_max < 1e-5
+    far = np.array([[1.2, 1.5, 1.0, 0.0, 0.0, 0.0]], np.float32)
+    u_net = float(np.clip(agent.policy(far)[0, 0], -1, 1))
+    a, _ = agent.predict(far[0])
+    assert float(a[0]) == pytest.approx(u_net, abs=1e-6)
