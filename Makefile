@@ -12,14 +12,15 @@ $(STAMP): pyproject.toml
 	# torch first, pinned to the CPU wheel (the package itself does not pin torch: it comes with
 	# stable-baselines3, whose open range would pull a multi-GB CUDA build); the only torch pin
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[agents,dev,dist]"
+	$(PY) -m pip install -q -e ".[agents,dev,dist,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(PY) -m agents.demo --out demo_out
 
+# two pytest workers (the machine's two cores)
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_env.py
@@ -29,7 +30,6 @@ figures: $(STAMP)
 
 # the docs site (mkdocs-material + mkdocstrings), warnings are errors; output in site/
 docs: $(STAMP)
-	$(PY) -m pip install -q -e ".[docs]"
 	$(PY) -m mkdocs build --strict
 
 clean:

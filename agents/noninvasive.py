@@ -209,8 +209,11 @@ def train_approach(*, timesteps: int = 1_000_000, seed: int = 0, out: str = "run
 
 
 def build_agent(model, params: OscillatorParams, u_max: float, locks_spec: list[dict]) -> OGYLock:
-    """The deployable agent: ``model``'s approach with the locks of ``locks_spec``."""
-    return OGYLock(model, locks_from_spec(params, u_max, locks_spec))
+    """The deployable agent: ``model``'s approach with the locks of ``locks_spec`` (it carries the
+    model's ``observation_space`` and ``action_space``, as an SB3 model does)."""
+    agent = OGYLock(model, locks_from_spec(params, u_max, locks_spec))
+    agent.observation_space, agent.action_space = model.observation_space, model.action_space
+    return agent
 
 
 def package(run: str | Path, name: str = "suppress_noninvasive", *, n: int = 32, periods: float = 500,
