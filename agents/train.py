@@ -337,7 +337,10 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
         run.mkdir(parents=True, exist_ok=True)
     n_timesteps = int(float(hp["n_timesteps"]))
     done = start[1] if start else 0
-    venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed + done, **hp["env_kwargs"]))
+    # info_keys=(): the learner reads no per-step info key (building the dicts costs as much as
+    # the batched step); SB3's terminal_observation and TimeLimit.truncated are still passed
+    venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed + done, info_keys=(),
+                                       **hp["env_kwargs"]))
     if start:
         model = algo_class(algo).load(start[0], env=venv, device="cpu")
         model.set_random_seed(seed + done)
