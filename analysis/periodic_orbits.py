@@ -46,7 +46,10 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
+from dwo_env.dynamics import _accel
 from dwo_env.params import OscillatorParams
+
+from ._kernels import _jac, _tan_step
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbits", "period_map", "period_map_jacobian",
            "orbit_linearization", "periodic_lqr", "refine_orbit"]
@@ -162,72 +165,52 @@ def period_map(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
 
 @njit(cache=True)
 def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
-    """RK4 of the state and its variational equations (p >= 1): fills J[i] = dS/dz (2x2)."""
-    alpha, p, qe, delta, gamma, mu, w = P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], P[6]
+    """RK4 of the state and its variational equations (p >= 1): fills J[i] = dS/dz (2x2).
+
+    The state stages are :func:`dwo_env.dynamics._rk4`'s (u = 0); the tangent columns follow
+    them with the Jacobian rows of the stage states (the stages of
+    :func:`analysis._kernels.tangent_run`), so J is the exact derivative of the discrete map.
+    """
+    alpha, p, q, delta, gamma, mu, w = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
+    qe = q - 1.0
     ch = math.cos(0.5 * w * h)
     sh = math.sin(0.5 * w * h)
     hh = 0.5 * h
+    h6 = h / 6.0
     for i in range(x.shape[0]):
         xi, vi, ci, si = x[i], v[i], c[i], s[i]
-        a11, a12, a21, a22 = 1.0, 0.0, 0.0, 1.0  # columns (a11, a21), (a12, a22)
+        a1, b1, a2, b2 = 1.0, 0.0, 0.0, 1.0  # the columns (dx, dv) of J
         for _ in range(n):
             cm = ci * ch - si * sh
             sm = si * ch + ci * sh
             ce = cm * ch - sm * sh
             se = sm * ch + cm * sh
-            # stage states
             k1x = vi
-            k1v = -alpha * dynamics.sgnpow(vi, p, pm) - delta * xi - gamma * dynamics.sgnpow(xi, qe, qm) + mu * ci
+            k1v = _accel(xi, vi, ci, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+            j1x, j1v = _jac(xi, vi, alpha, p, q, delta, gamma)
             x2 = xi + hh * k1x
-            v2 = vi + hh * k1v
-            k2x = v2
-            k2v = -alpha * dynamics.sgnpow(v2, p, pm) - delta * x2 - gamma * dynamics.sgnpow(x2, qe, qm) + mu * cm
+            k2x = vi + hh * k1v
+            k2v = _accel(x2, k2x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+            j2x, j2v = _jac(x2, k2x, alpha, p, q, delta, gamma)
             x3 = xi + hh * k2x
-            v3 = vi + hh * k2v
-            k3x = v3
-            k3v = -alpha * dynamics.sgnpow(v3, p, pm) - delta * x3 - gamma * dynamics.sgnpow(x3, qe, qm) + mu * cm
+            k3x = vi + hh * k2v
+            k3v = _accel(x3, k3x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+            j3x, j3v = _jac(x3, k3x, alpha, p, q, delta, gamma)
             x4 = xi + h * k3x
-            v4 = vi + h * k3v
-            k4x = v4
-            k4v = -alpha * dynamics.sgnpow(v4, p, pm) - delta * x4 - gamma * dynamics.sgnpow(x4, qe, qm) + mu * ce
-            # field derivatives at the stage states: dv'/dx, dv'/dv
-            g1 = -delta - gamma * qe * abs(xi) ** (qe - 1.0)
-            g2 = -delta - gamma * qe * abs(x2) ** (qe - 1.0)
-            g3 = -delta - gamma * qe * abs(x3) ** (qe - 1.0)
-            g4 = -delta - gamma * qe * abs(x4) ** (qe - 1.0)
-            d1 = -alpha * p * abs(vi) ** (p - 1.0) if p != 1.0 else -alpha
-            d2 = -alpha * p * abs(v2) ** (p - 1.0) if p != 1.0 else -alpha
-            d3 = -alpha * p * abs(v3) ** (p - 1.0) if p != 1.0 else -alpha
-            d4 = -alpha * p * abs(v4) ** (p - 1.0) if p != 1.0 else -alpha
-            # tangent stages, for each of the two columns (dx, dv)
-            for col in range(2):
-                if col == 0:
-                    ex, ev = a11, a21
-                else:
-                    ex, ev = a12, a22
-                l1x = ev
-                l1v = g1 * ex + d1 * ev
-                l2x = ev + hh * l1v
-                l2v = g2 * (ex + hh * l1x) + d2 * l2x
-                l3x = ev + hh * l2v
-                l3v = g3 * (ex + hh * l2x) + d3 * l3x
-                l4x = ev + h * l3v
-                l4v = g4 * (ex + h * l3x) + d4 * l4x
-                nx = ex + h / 6.0 * (l1x + 2.0 * (l2x + l3x) + l4x)
-                nv = ev + h / 6.0 * (l1v + 2.0 * (l2v + l3v) + l4v)
-                if col == 0:
-                    a11, a21 = nx, nv
-                else:
-                    a12, a22 = nx, nv
-            xi = xi + h / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
-            vi = vi + h / 6.0 * (k1v + 2.0 * (k2v + k3v) + k4v)
+            k4x = vi + h * k3v
+            k4v = _accel(x4, k4x, ce, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+            j4x, j4v = _jac(x4, k4x, alpha, p, q, delta, gamma)
+            a1, b1 = _tan_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
+            a2, b2 = _tan_step(a2, b2, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
+            xi = xi + h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
+            vi = vi + h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
             ci, si = ce, se
         x[i] = xi
         v[i] = vi
-        J[i, 0, 0] = a11
-        J[i, 0, 1] = a12
-        J[i, 1, 0] = a21
-        J[i, 1, 1] = a22
+        J[i, 0, 0] = a1
+        J[i, 1, 0] = b1
+        J[i, 0, 1] = a2
+        J[i, 1, 1] = b2
 
 
 def period_map_jacobian(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
