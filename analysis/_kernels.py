@@ -467,6 +467,34 @@ def _jac(x, v, alpha, p, q, delta, gamma):
     return -delta - gamma * (q - 1.0) * ax, -alpha * p * av
 
 
+@njit(cache=True, inline="always")
+def rk4_stage_jacobians(x, v, c, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm):
+    """One RK4 step of the state exactly as :func:`dwo_env.dynamics._rk4` (u = 0; phase cosines
+    ``c, cm, ce`` at t, t + h/2, t + h) and the Jacobian rows ``(dv'/dx, dv'/dv)`` at its four
+    stage states, for the tangent stages :func:`_tan_step`. Returns
+    ``x, v, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v``."""
+    qe = q - 1.0
+    hh = 0.5 * h
+    h6 = h / 6.0
+    k1x = v
+    k1v = _accel(x, v, c, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+    j1x, j1v = _jac(x, v, alpha, p, q, delta, gamma)
+    x2 = x + hh * k1x
+    k2x = v + hh * k1v
+    k2v = _accel(x2, k2x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+    j2x, j2v = _jac(x2, k2x, alpha, p, q, delta, gamma)
+    x3 = x + hh * k2x
+    k3x = v + hh * k2v
+    k3v = _accel(x3, k3x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+    j3x, j3v = _jac(x3, k3x, alpha, p, q, delta, gamma)
+    x4 = x + h * k3x
+    k4x = v + h * k3v
+    k4v = _accel(x4, k4x, ce, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
+    j4x, j4v = _jac(x4, k4x, alpha, p, q, delta, gamma)
+    return (x + h6 * (k1x + 2.0 * (k2x + k3x) + k4x), v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v),
+            j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
+
+
 @njit(cache=True)
 def tangent_run(z, Q, P, pm, qm, h, c0, s0, g0, nper, spp, R, ktrp, ktot, logs, div):
     """State ``z = [x, v]`` and tangent vectors ``Q`` (columns) over ``nper`` periods, in place.
@@ -478,7 +506,6 @@ def tangent_run(z, Q, P, pm, qm, h, c0, s0, g0, nper, spp, R, ktrp, ktot, logs, 
     with the RK4 weights (h/6, h/3, h/3, h/6).
     """
     alpha, p, q, delta, gamma, mu, w = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
-    qe = q - 1.0
     hh = 0.5 * h
     h6 = h / 6.0
     ch = math.cos(0.5 * w * h)
@@ -496,29 +523,13 @@ def tangent_run(z, Q, P, pm, qm, h, c0, s0, g0, nper, spp, R, ktrp, ktot, logs, 
             sm = s * ch + c * sh
             ce = cm * ch - sm * sh
             se = sm * ch + cm * sh
-            # state stages exactly as dynamics._rk4 (u = 0)
-            k1x = v
-            k1v = _accel(x, v, c, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j1x, j1v = _jac(x, v, alpha, p, q, delta, gamma)
-            x2 = x + hh * k1x
-            k2x = v + hh * k1v
-            k2v = _accel(x2, k2x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j2x, j2v = _jac(x2, k2x, alpha, p, q, delta, gamma)
-            x3 = x + hh * k2x
-            k3x = v + hh * k2v
-            k3v = _accel(x3, k3x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j3x, j3v = _jac(x3, k3x, alpha, p, q, delta, gamma)
-            x4 = x + h * k3x
-            k4x = v + h * k3v
-            k4v = _accel(x4, k4x, ce, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j4x, j4v = _jac(x4, k4x, alpha, p, q, delta, gamma)
+            x, v, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v = rk4_stage_jacobians(
+                x, v, c, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm)
             # tangent stages (d/dt a = b, d/dt b = jx a + jv b)
             a1, b1 = _tan_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
             a2, b2 = _tan_step(a2, b2, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
             if g >= ktr:
                 div[0] += h6 * (j1v + 2.0 * (j2v + j3v) + j4v)
-            x = x + h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-            v = v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
             c = ce
             s = se
             g += 1

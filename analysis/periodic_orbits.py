@@ -46,10 +46,9 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
-from dwo_env.dynamics import _accel
 from dwo_env.params import OscillatorParams
 
-from ._kernels import _jac, _tan_step
+from ._kernels import _tan_step, rk4_stage_jacobians
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbits", "period_map", "period_map_jacobian",
            "orbit_linearization", "periodic_lqr", "refine_orbit"]
@@ -167,12 +166,11 @@ def period_map(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
 def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
     """RK4 of the state and its variational equations (p >= 1): fills J[i] = dS/dz (2x2).
 
-    The state stages are :func:`dwo_env.dynamics._rk4`'s (u = 0); the tangent columns follow
-    them with the Jacobian rows of the stage states (the stages of
-    :func:`analysis._kernels.tangent_run`), so J is the exact derivative of the discrete map.
+    The state step and the stage Jacobians are :func:`analysis._kernels.rk4_stage_jacobians`'s
+    (the state exactly as :func:`dwo_env.dynamics._rk4`, u = 0), shared with the tangent-space
+    Lyapunov kernel, so J is the exact derivative of the discrete map.
     """
     alpha, p, q, delta, gamma, mu, w = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
-    qe = q - 1.0
     ch = math.cos(0.5 * w * h)
     sh = math.sin(0.5 * w * h)
     hh = 0.5 * h
@@ -185,26 +183,11 @@ def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
             sm = si * ch + ci * sh
             ce = cm * ch - sm * sh
             se = sm * ch + cm * sh
-            k1x = vi
-            k1v = _accel(xi, vi, ci, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j1x, j1v = _jac(xi, vi, alpha, p, q, delta, gamma)
-            x2 = xi + hh * k1x
-            k2x = vi + hh * k1v
-            k2v = _accel(x2, k2x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j2x, j2v = _jac(x2, k2x, alpha, p, q, delta, gamma)
-            x3 = xi + hh * k2x
-            k3x = vi + hh * k2v
-            k3v = _accel(x3, k3x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j3x, j3v = _jac(x3, k3x, alpha, p, q, delta, gamma)
-            x4 = xi + h * k3x
-            k4x = vi + h * k3v
-            k4v = _accel(x4, k4x, ce, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-            j4x, j4v = _jac(x4, k4x, alpha, p, q, delta, gamma)
+            xn, vn, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v = rk4_stage_jacobians(
+                xi, vi, ci, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm)
             a1, b1 = _tan_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
             a2, b2 = _tan_step(a2, b2, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
-            xi = xi + h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-            vi = vi + h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
-            ci, si = ce, se
+            xi, vi, ci, si = xn, vn, ce, se
         x[i] = xi
         v[i] = vi
         J[i, 0, 0] = a1
