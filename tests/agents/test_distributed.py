@@ -8,18 +8,6 @@ pytest.importorskip("distributed")
 pytest.importorskip("stable_baselines3")
 
 
-@pytest.fixture(scope="module")
-def client():
-    from distributed import Client, LocalCluster
-
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None, host="127.0.0.1")
-    cl = Client(cluster)
-    yield cl
-    cl.close()
-    cluster.close()
-
-
 def test_train_many_and_evaluate_many_on_a_cluster(client, tmp_path):
     import torch
 

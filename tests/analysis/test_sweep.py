@@ -48,18 +48,6 @@ def local_map():
     return chaos_map(P, AXES, ALL, block_size=5, **SHORT)
 
 
-@pytest.fixture(scope="module")
-def client():
-    from distributed import Client, LocalCluster
-
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None, host="127.0.0.1")
-    cl = Client(cluster)
-    yield cl
-    cl.close()
-    cluster.close()
-
-
 # --------------------------------------------------------------------------- local backend
 def test_map_is_labelled_and_points_equal_single_runs(local_map):
     ds = local_map
