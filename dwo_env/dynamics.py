@@ -27,6 +27,7 @@ about ``1 + p`` (pinned in ``tests/dwo_env/test_dynamics.py``).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -169,94 +170,48 @@ def _batch_loop(x, v, c, s, u, h, n, ch, sh, alpha, p, qe, delta, gamma, mu, pm,
             s[i] = si
 
 
-@njit(cache=True)
-def _batch_generic(x, v, c, s, u, h, n, P, pm, qm):
-    """Batched RK4, power modes read at run time (branchy; not vectorised)."""
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], pm, qm, 0, x.shape[0])
+def _make_batch(p_mode, q_mode):
+    # p_mode, q_mode: ints closed over, compiled as constants (and part of numba's cache key);
+    # -1 reads the modes at run time (the generic, branchy kernel)
+    def batch(x, v, c, s, u, h, n, P, pm, qm):
+        ch = math.cos(0.5 * P[6] * h)
+        sh = math.sin(0.5 * P[6] * h)
+        if p_mode < 0:
+            _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5],
+                        pm, qm, 0, x.shape[0])
+        else:
+            _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5],
+                        p_mode, q_mode, 0, x.shape[0])
+    return batch
 
 
-@njit(cache=True)
-def _batch_p2q4(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 2, 4, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p2q5(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 2, 5, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p2q6(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 2, 6, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p3q4(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 3, 4, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p3q5(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 3, 5, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p3q6(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 3, 6, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p5q4(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 5, 4, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p5q5(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 5, 5, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p5q6(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 5, 6, 0, x.shape[0])
-
-@njit(cache=True)
-def _batch_p3q3(x, v, c, s, u, h, n, P, pm, qm):
-    ch = math.cos(0.5 * P[6] * h)
-    sh = math.sin(0.5 * P[6] * h)
-    _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], 3, 3, 0, x.shape[0])
+#: Power-mode pairs compiled as constants: LLVM drops the power branches and vectorises the
+#: trajectory loop (SIMD). Other pairs use the generic kernel (modes read at run time).
+SPECIALISED_MODES = frozenset({(2, 4), (2, 5), (2, 6), (3, 4), (3, 5), (3, 6), (5, 4), (5, 5),
+                               (5, 6), (3, 3)})
 
 
-# Constant modes let LLVM drop the power branches and vectorise the trajectory loop (SIMD);
-# each specialisation is a separate kernel, so only the ones used are compiled (and cached).
-_BATCH_KERNELS = {(2, 4): _batch_p2q4, (2, 5): _batch_p2q5, (2, 6): _batch_p2q6, (3, 4): _batch_p3q4, (3, 5): _batch_p3q5, (3, 6): _batch_p3q6, (5, 4): _batch_p5q4, (5, 5): _batch_p5q5, (5, 6): _batch_p5q6, (3, 3): _batch_p3q3}
+@functools.lru_cache(maxsize=None)
+def _compiled_batch(p_mode: int, q_mode: int):
+    return njit(cache=True)(_make_batch(p_mode, q_mode))
 
 
 def batch_kernel(pm: int, qm: int):
     """The batched RK4 kernel for power modes ``(pm, qm)``: specialised (SIMD) or generic.
 
-    All have the signature of :func:`rk4_batch` and give bitwise the same results.
+    All have the signature of :func:`rk4_batch` and give bitwise the same results; each
+    specialisation is compiled (and cached on disk) on first use.
     """
-    return _BATCH_KERNELS.get((int(pm), int(qm)), _batch_generic)
+    key = (int(pm), int(qm))
+    return _compiled_batch(*key) if key in SPECIALISED_MODES else _compiled_batch(-1, -1)
 
 
 @njit(cache=True)
 def rk4_batch_rows(x, v, c, s, u, h, n, Pn, pmn, qmn):
     """As :func:`rk4_batch` with per-trajectory parameters: row ``Pn[i]`` (N, 7), modes
     ``pmn[i], qmn[i]`` (domain randomization). Trajectory ``i`` gets exactly the operations of
-    ``n`` successive ``_rk4`` steps with its own parameters, the loop of the single env's
-    :func:`dwo_env.tasks.step_packed` (not vectorised: the power modes vary by row)."""
+    ``n`` successive ``_rk4`` steps with its own parameters (not vectorised: the power modes
+    vary by row)."""
     for i in range(x.shape[0]):
         w = Pn[i, 6]
         ch = math.cos(0.5 * w * h)
@@ -277,7 +232,7 @@ def rk4_batch(x, v, c, s, u, h, n, P, pm, qm):
     ``x, v`` are the states, ``c, s`` the forcing phase ``cos, sin(omega*t_i)`` (advanced in
     place by rotation), ``u`` the controls held over the interval (float64 arrays, same length).
     Trajectory ``i`` gets exactly the floating point operations of ``n`` successive ``_rk4``
-    steps on its own (the loop of the single env's :func:`dwo_env.tasks.step_packed`), so
+    steps on its own, so
     batched and single results agree bitwise (sqrt, copysign, + and * are exactly
     rounded, SIMD or not). Hot loops should fetch the kernel once with :func:`batch_kernel`.
     """

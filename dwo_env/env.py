@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import dynamics, tasks
+from . import core, dynamics, tasks
 from .params import FIELDS, OscillatorParams, check_number, check_step
 
 __all__ = ["DoubleWellEnv", "EnvSettings", "make_settings", "DEFAULT_STEPS", "PhasePlaneRenderer"]
@@ -546,25 +546,37 @@ class DoubleWellEnv(gym.Env):
         self.dt = st.dt
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = st.observation_space()
+        # the stepping core's records (dwo_env.core): one row each
+        self._physics = core.physics_record(st.params)
+        self._task = core.task_record(st)
+        self._state = core.new_state(1, st.control_steps_per_period)
+        self._out = core.new_output(1, st.task)
+        self._action = np.zeros(1)
         self._set_params(st.params)
-        self._state = np.zeros(tasks.STATE_LEN)
-        self._buf = np.zeros((2, st.control_steps_per_period))
-        self._obs_high = self.observation_space.high.astype(np.float64)
+        self._bind_kernel()
         self._jump = st.task == "jump"
         self._max_steps = st.max_steps
-        self._command_steps = st.command_steps
         self._k = None  # None until reset
         self._trail: list[tuple[float, float]] = []
         self._u = 0.0
         self._renderer = None
 
     # ------------------------------------------------------------------ helpers
+    def _bind_kernel(self):
+        """The kernel handle of the state and the compiled step (rebuilt after unpickling)."""
+        self._state_handle = core.state_handle(self._state)
+        # randomized p or q change the power modes per episode: then the kernel reads them
+        # from the record (per_row) instead of compiling them in
+        kernel = core.closed_loop_kernel(self._physics["p_mode"][0], self._physics["q_mode"][0],
+                                         per_row=bool(self.settings.randomize))
+        self._step_kernel = core.entry_point(kernel, self._action, self._physics, self._task,
+                                             self._state_handle, *self._out)
+
     def _set_params(self, params: OscillatorParams):
-        """Pack the kernel arguments for ``params`` (at init, and at each reset when randomized)."""
+        """Write ``params`` into the kernel's records (at init, and at each reset when randomized)."""
         self.params = params
-        P = params.as_array()
-        pm, qm = dynamics.modes(P)
-        self._cfg = tasks.pack_cfg(self.settings.for_params(params), P, pm, qm)
+        core.set_physics_row(self._physics, 0, params)
+        core.set_task_row(self._task, 0, self.settings.for_params(params))
         self._pobs = self.settings.param_obs(params) if self.settings.observe_params else None
         self._melnikov = melnikov_info(params)
 
@@ -600,21 +612,15 @@ class DoubleWellEnv(gym.Env):
                 if isinstance(options["target_well"], (bool, np.bool_)) or options["target_well"] not in (-1, 1):
                     raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1")
                 target0 = float(options["target_well"])
-        w = self.params.omega
-        self._state[:] = (x0, v0, math.cos(w * t0), math.sin(w * t0), 0.0, target0)
-        self._buf[0] = x0
-        self._buf[1] = v0
+        core.reset_rows(self._state, 0, x0, v0, t0, target0, self.params.omega)
         self._x, self._v, self._t0, self._k = x0, v0, t0, 0
         self._trail = [(x0, v0)]
         self._u = 0.0
-        P = self.params
-        H = float(tasks.energy_batch(np.array([x0]), np.array([v0]), P.delta, P.gamma, P.q,
-                                     int(self._cfg[6]))[0])
+        H = float(core.energy(self._physics, self._state.x, self._state.v, False)[0])
         target = target0
-        c, s = self._state[2], self._state[3]
-        hi = self._obs_high
-        o = (x0, v0, c, s, target) if self._jump else (x0, v0, c, s, x0, v0)
-        obs = np.clip(np.array(o), -hi[:len(o)], hi[:len(o)]).astype(np.float32)
+        obs = np.empty((1, tasks.OBS_DIM[self.task]), dtype=np.float32)
+        core.observe(self._physics, self._task, self._state_handle, obs, False)
+        obs = obs[0]
         if self._pobs is not None:
             obs = np.concatenate([obs, self._pobs])
         if self.render_mode == "human":
@@ -635,7 +641,11 @@ class DoubleWellEnv(gym.Env):
             u = self.u_max * a
         else:
             a, u, sat = check_action(action, self.u_max)
-        obs, x, v, r, H, cost, status, target = tasks.step_packed(a, self._state, self._cfg, self._buf)
+        self._action[0] = a
+        rows, obs = self._out
+        self._step_kernel(self._action, self._physics, self._task, self._state_handle, rows, obs)
+        obs = obs[0].copy()
+        r, H, cost, _, _, status, target, x, v, _ = rows[0].item()
         if self._pobs is not None:
             obs = np.concatenate([obs, self._pobs])
         self._x = x
@@ -681,7 +691,12 @@ class DoubleWellEnv(gym.Env):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_renderer"] = None
+        del state["_state_handle"], state["_step_kernel"]  # numba objects: rebuilt on load
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_kernel()
 
 
 #: number of past states drawn by render()

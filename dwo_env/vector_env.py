@@ -11,7 +11,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import dynamics, tasks
+from . import core, tasks
 from .env import _RESET_OPTIONS, _finite_option, make_settings, melnikov_info
 
 __all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env", "check_actions"]
@@ -76,32 +76,23 @@ class DoubleWellVectorEnv(VectorEnv):
         self.single_observation_space = st.observation_space()
         self.observation_space = batch_space(self.single_observation_space, N)
         self.render_mode = None
-        # kernel arguments
-        self._P = st.params.as_array()
-        self._pm, self._qm = dynamics.modes(self._P)
-        self._kernel = dynamics.batch_kernel(self._pm, self._qm)
-        # per-env rows (identical unless randomized: then each reset redraws its env's row and
-        # the step uses the per-row RK4 kernel)
-        self._randomized = bool(st.randomize)
-        self._Pn = np.tile(self._P, (N, 1))
-        self._pmn = np.full(N, self._pm, dtype=np.int64)
-        self._qmn = np.full(N, self._qm, dtype=np.int64)
-        self._scn = np.tile(tasks.pack_scales(st), (N, 1))
+        # the stepping core's records (dwo_env.core): physics and task rows (one shared row, or
+        # one per env when randomized: then each reset redraws its env's row), the state (structure
+        # of arrays) and the step kernel compiled for them
+        self._randomized = rows_differ = bool(st.randomize)
+        n_rows = N if rows_differ else 1
+        self._physics = core.physics_record(st.params, n_rows)
+        self._task = core.task_record(st, n_rows)
+        self._state = core.new_state(N, st.control_steps_per_period)
+        self._state_handle = core.state_handle(self._state)
         self._pobs = np.tile(st.param_obs(st.params), (N, 1)) if st.observe_params else None
         self._melnikov = {key: np.full(N, val) for key, val in melnikov_info(st.params).items()}
         for arr in self._melnikov.values():
             arr.flags.writeable = self._randomized
-        # state (structure of arrays)
-        self._x = np.zeros(N)
-        self._v = np.zeros(N)
-        self._c = np.ones(N)
-        self._s = np.zeros(N)
-        self._t0 = np.zeros(N)
-        self._k = np.zeros(N, dtype=np.int64)
-        self._target0 = np.ones(N)
-        m = st.control_steps_per_period
-        self._buf_x = np.zeros((m, N))
-        self._buf_v = np.zeros((m, N))
+        # (through numba's dispatcher: its ~4 us of argument typing per call is small beside a
+        # batch step, and it checks the argument types)
+        self._step_kernel = core.closed_loop_kernel(
+            self._physics["p_mode"][0], self._physics["q_mode"][0], per_row=rows_differ)
         self._rngs: list[np.random.Generator] | None = None
         self._prev_done = np.zeros(N, dtype=bool)
         self._all = np.ones(N, dtype=bool)
@@ -140,17 +131,12 @@ class DoubleWellVectorEnv(VectorEnv):
                 if not np.all(np.isin(tw, (-1.0, 1.0))):
                     raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1")
                 tg0 = tw
-        tasks.reset_batch(idx, x0, v0, t0, self.params.omega, self._x, self._v, self._c, self._s,
-                          self._k, self._buf_x, self._buf_v)
-        self._t0[idx] = t0
-        self._target0[idx] = tg0
+        core.reset_rows(self._state, idx, x0, v0, t0, tg0, self.params.omega)
 
     def _set_row(self, i: int, params):
         """Env ``i`` gets the parameters ``params`` (a randomized episode's draw)."""
-        P = params.as_array()
-        self._Pn[i] = P
-        self._pmn[i], self._qmn[i] = dynamics.modes(P)
-        self._scn[i] = tasks.pack_scales(self.settings.for_params(params))
+        core.set_physics_row(self._physics, i, params)
+        core.set_task_row(self._task, i, self.settings.for_params(params))
         if self._pobs is not None:
             self._pobs[i] = self.settings.param_obs(params)
         for key, val in melnikov_info(params).items():
@@ -160,23 +146,18 @@ class DoubleWellVectorEnv(VectorEnv):
         return obs if self._pobs is None else np.concatenate([obs, self._pobs], axis=1)
 
     def _obs_all(self) -> np.ndarray:
-        st = self.settings
         obs = np.empty((self.num_envs, tasks.OBS_DIM[self.task]), dtype=np.float32)
-        tg = self._targets_now()
-        m = self._buf_x.shape[0]
-        j = self._k % m
-        cols = np.arange(self.num_envs)
-        tasks.write_obs(st.task_code, self._x, self._v, self._c, self._s, self._buf_x[j, cols],
-                        self._buf_v[j, cols], tg, st.x_bound, st.v_bound, obs)
+        core.observe(self._physics, self._task, self._state_handle, obs, self._randomized)
         return self._with_params(obs)
 
-    def _infos(self, u, sat, H, target, status=None, t=None, well=None) -> dict[str, Any]:
-        x = self._x
+    def _infos(self, u, sat, H, target, status=None, t=None, x=None, v=None) -> dict[str, Any]:
+        state = self._state
         if t is None:
-            t = self._t0 + self._k * self.dt
-        if well is None:
-            well = np.sign(x).astype(np.int64)
-        infos = {"t": t, "x": x.copy(), "v": self._v.copy(), "u": u,
+            t = state.t0 + state.k * self.dt
+        x = state.x.copy() if x is None else x
+        v = state.v.copy() if v is None else v
+        well = np.sign(x).astype(np.int64)
+        infos = {"t": t, "x": x, "v": v, "u": u,
                  "saturated": sat, "energy": H, "well": well, "in_well": H < 0.0}
         if self.task == "jump":
             infos["target_well"] = target.astype(np.int64)
@@ -193,11 +174,10 @@ class DoubleWellVectorEnv(VectorEnv):
         return infos
 
     def _energy(self):
-        return tasks.energy_rows(self._x, self._v, self._Pn, self._qmn)
+        return core.energy(self._physics, self._state.x, self._state.v, self._randomized)
 
     def _targets_now(self):
-        st = self.settings
-        return np.where((self._k // st.command_steps) % 2 == 0, self._target0, -self._target0)
+        return self._state.target.copy()
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
@@ -218,28 +198,16 @@ class DoubleWellVectorEnv(VectorEnv):
             raise RuntimeError("DoubleWellVectorEnv.step() called before reset(); call reset() first")
         N = self.num_envs
         acts = check_actions(actions, N)
-        st = self.settings
-        a, u, x_old, v_old = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
-        sat = np.empty(N, dtype=bool)
-        if tasks.pre_step_batch(acts, self.u_max, self._x, self._v, x_old, v_old, a, u, sat):
+        if not np.isfinite(acts).all():
             raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
-        if self._randomized:
-            dynamics.rk4_batch_rows(self._x, self._v, self._c, self._s, u, st.h, st.substeps,
-                                    self._Pn, self._pmn, self._qmn)
-        else:
-            self._kernel(self._x, self._v, self._c, self._s, u, st.h, st.substeps, self._P, self._pm, self._qm)
-        H, r, target, t, cost = np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N)
-        status = np.empty(N, dtype=np.int64)
-        well = np.empty(N, dtype=np.int64)
-        obs = np.empty((N, tasks.OBS_DIM[self.task]), dtype=np.float32)
-        tasks.post_step_batch(st.task_code, x_old, v_old, self._x, self._v, self._c, self._s,
-                              self._k, a, self._Pn, self._qmn, self._buf_x, self._buf_v, self._target0,
-                              self._t0, self.dt, st.command_steps, self._scn, H, r, cost, status, target,
-                              obs, t, well)
+        rows, obs = core.new_output(N, self.task)
+        self._step_kernel(acts.reshape(N), self._physics, self._task, self._state_handle, rows, obs)
+        r, H, cost, u, sat, status, target, t = (rows[name].copy() for name in (
+            "reward", "energy", "cost", "u", "saturated", "status", "target", "t"))
         obs = self._with_params(obs)
         terminated = status != 0
-        truncated = self._k >= self.max_steps
-        infos = self._infos(u, sat, H, target, status, t, well)
+        truncated = self._state.k >= self.max_steps
+        infos = self._infos(u, sat, H, target, status, t, rows["x"].copy(), rows["v"].copy())
         infos["cost"] = cost
         infos["_cost"] = self._all
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -269,8 +237,9 @@ class DoubleWellVectorEnv(VectorEnv):
     def _patch_infos(self, infos, idx):
         """Replace the info rows of the freshly reset envs ``idx`` by their reset info."""
         H = self._energy()
-        fresh = {"t": self._t0 + self._k * self.dt, "x": self._x, "v": self._v, "energy": H,
-                 "well": np.sign(self._x).astype(np.int64), "in_well": H < 0.0}
+        st = self._state
+        fresh = {"t": st.t0 + st.k * self.dt, "x": st.x, "v": st.v, "energy": H,
+                 "well": np.sign(st.x).astype(np.int64), "in_well": H < 0.0}
         if self.task == "jump":
             fresh["target_well"] = self._targets_now().astype(np.int64)
         for key, val in fresh.items():
@@ -286,6 +255,15 @@ class DoubleWellVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs):
         pass
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        del state["_state_handle"]  # a numba object: rebuilt on load
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._state_handle = core.state_handle(self._state)
 
 
 def check_actions(actions, num_envs: int) -> np.ndarray:
@@ -504,7 +482,8 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, render_mode: st
                 return v.params
             from .params import FIELDS, OscillatorParams
 
-            return OscillatorParams(**dict(zip(FIELDS, (float(a) for a in v._Pn[i]))))
+            row = v._physics[i]
+            return OscillatorParams(**{name: float(row[name]) for name in FIELDS})
 
         def get_attr(self, attr_name, indices=None):
             idx = list(self._get_indices(indices))

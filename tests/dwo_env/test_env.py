@@ -297,13 +297,14 @@ def test_shaping_is_potential_based(task):
         assert i0["x"] == i1["x"]
         diff += r1 - r0
         max_step_diff = max(max_step_diff, abs(r1 - r0))
-    from dwo_env.tasks import _potential_phi, pack_scales
+    from dwo_env.core import task_record
+    from dwo_env.tasks import _potential_phi
 
-    sc = pack_scales(shaped.settings)
+    sc = task_record(shaped.settings)[0]
     P = shaped.params
     shaped.reset(seed=3)
-    x0, v0 = shaped._state[0], shaped._state[1]
-    tg0 = shaped._state[5]
+    x0, v0 = shaped._state.x[0], shaped._state.v[0]
+    tg0 = shaped._state.target[0]
     code = 0 if task == "suppress" else 1
     phi0 = _potential_phi(code, x0, v0, float(P.energy(x0, v0)), tg0, sc)
     tgT = i1.get("target_well", 1.0)

@@ -1,0 +1,434 @@
+"""The stepping core: named records and the one closed-loop step kernel of every env.
+
+One control step of the controlled oscillator, for ``N`` rows at once, is
+:func:`closed_loop_kernel`'s kernel::
+
+    closed_loop_step(actions, physics, task, state, out)
+
+It clips the normalized actions to [-1, 1], holds the force ``u = u_max*a`` over
+``task.substeps`` RK4 steps (zero-order hold; the RK4 loop of :mod:`dwo_env.dynamics`, rows
+innermost so LLVM vectorises it), then for every row updates the delay ring buffer, writes the
+observation (:func:`_observation_row`, the one place an observation is written), and the
+reward, energy, safety cost and termination status (:func:`dwo_env.tasks.reward_cost_status`).
+
+* :class:`dwo_env.env.DoubleWellEnv` calls it with N = 1,
+* :class:`dwo_env.vector_env.DoubleWellVectorEnv` with N = ``num_envs``,
+
+so the two agree by construction. With ``task.terminate = 0`` a row that leaves the box or
+overflows keeps integrating (no termination, no penalty), the setting for diagnostics.
+
+Records
+-------
+``physics``: a structured array of :data:`PHYSICS_DTYPE` (the oscillator constants and the
+power modes of p and q - 1, see :func:`dwo_env.dynamics.power_mode`), one row shared by all
+rows of the state, or one row per state row (domain randomization: ``per_row`` kernels).
+``task``: a structured array of :data:`TASK_DTYPE` (task code, control grid, reward weights,
+scales and bounds), with the same row convention as ``physics``.
+``state``: :class:`BatchState`, a named tuple of arrays, one entry per row (structure of
+arrays, the layout the SIMD loop needs), plus the ring buffers of the last period.
+``out``: :class:`StepOutput`, the arrays the kernel fills.
+
+Structured arrays cost one argument each at numba's dispatch, named tuples one per field;
+the envs call the compiled entry point directly (:func:`entry_point`), which skips numba's
+per-call typing of the arguments (their types are fixed when the env is built).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, types
+from numba.experimental import structref
+
+from .dynamics import _batch_loop, _rk4
+from .tasks import OBS_DIM, TASKS, _energy_checked, reward_cost_status
+
+__all__ = [
+    "PHYSICS_DTYPE",
+    "TASK_DTYPE",
+    "BatchState",
+    "StepOutput",
+    "physics_record",
+    "task_record",
+    "new_state",
+    "state_handle",
+    "STEP_DTYPE",
+    "new_output",
+    "closed_loop_kernel",
+    "entry_point",
+    "observe",
+    "energy",
+    "reset_rows",
+]
+
+#: One row of oscillator constants; ``p_mode``/``q_mode`` select the power fast paths of
+#: ``sgn(v)|v|^p`` and ``sgn(x)|x|^(q-1)`` (:func:`dwo_env.dynamics.power_mode`).
+PHYSICS_DTYPE = np.dtype([
+    ("alpha", "f8"), ("p", "f8"), ("q", "f8"), ("delta", "f8"), ("gamma", "f8"), ("mu", "f8"),
+    ("omega", "f8"), ("p_mode", "i8"), ("q_mode", "i8"),
+])
+
+#: One row of task settings (see :class:`dwo_env.env.DoubleWellEnv` for their meaning).
+TASK_DTYPE = np.dtype([
+    ("task", "i8"),                 # TASKS code: 0 suppress, 1 jump
+    ("terminate", "i8"),            # 1: stop rows out of the box / non-finite (envs); 0: never
+    ("u_max", "f8"),                # force of a = 1
+    ("h", "f8"),                    # RK4 step
+    ("substeps", "i8"),             # RK4 steps per control step
+    ("dt", "f8"),                   # control interval substeps*h
+    ("command_steps", "i8"),        # jump: control steps between command flips
+    ("x_scale", "f8"),              # suppress: length scale of the reward (x_max or 1)
+    ("well_bottom", "f8"),          # jump: |x| of the well bottom (or 1)
+    ("effort_weight", "f8"),
+    ("hold_effort_weight", "f8"),   # jump: effort weight of a step ending captured
+    ("guide_weight", "f8"),         # jump: positional guide
+    ("x_bound", "f8"),
+    ("v_bound", "f8"),
+    ("termination_penalty", "f8"),
+    ("well_energy", "f8"),          # H at the well bottom (< 0; 0 without a double well)
+    ("x_max", "f8"),                # homoclinic excursion (inf without a double well)
+    ("safety", "i8"),               # 1: report the safety cost (double well only)
+    ("shaping_weight", "f8"),       # 0: no shaping
+    ("shaping_gamma", "f8"),
+])
+
+
+class BatchState(NamedTuple):
+    """State of ``N`` rows (structure of arrays), advanced in place by the step kernel."""
+
+    x: np.ndarray         #: (N,) float64 displacement
+    v: np.ndarray         #: (N,) float64 velocity
+    c: np.ndarray         #: (N,) float64 forcing phase cos(omega*t), advanced by rotation
+    s: np.ndarray         #: (N,) float64 forcing phase sin(omega*t)
+    k: np.ndarray         #: (N,) int64 control steps since the row's reset
+    t0: np.ndarray        #: (N,) float64 time of the row's reset
+    target: np.ndarray    #: (N,) float64 commanded well now (jump), +1 or -1
+    since_flip: np.ndarray  #: (N,) int64 control steps since the command last flipped, k % command_steps
+    ring: np.ndarray      #: (N,) int64 ring-buffer slot of the current state, k % m
+    buf_x: np.ndarray     #: (m, N) float64 ring buffer of x over the last period (m steps)
+    buf_v: np.ndarray     #: (m, N) float64 ring buffer of v
+
+
+@structref.register
+class BatchStateType(types.StructRef):
+    """Numba type of :class:`BatchStateHandle` (fields as :class:`BatchState`)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class BatchStateHandle(structref.StructRefProxy):
+    """The kernel's handle of a :class:`BatchState`: one object holding the same arrays.
+
+    Numba unboxes it as one pointer (a named tuple costs one unboxing per array: ~9 per call);
+    the arrays are shared, so Python reads and resets the state through the
+    :class:`BatchState` and the kernel sees the change.
+    """
+
+
+structref.define_proxy(BatchStateHandle, BatchStateType, list(BatchState._fields))
+
+
+def state_handle(state: BatchState) -> BatchStateHandle:
+    """The kernel handle of ``state`` (same arrays; see :class:`BatchStateHandle`)."""
+    return BatchStateHandle(*state)
+
+
+#: One row of step results, filled by the step kernel (the observation is a separate float32
+#: array of shape (N, OBS_DIM[task]), clipped to the observation box).
+STEP_DTYPE = np.dtype([
+    ("reward", "f8"),
+    ("energy", "f8"),      # unperturbed energy H(x, v) after the step
+    ("cost", "f8"),        # safety cost
+    ("u", "f8"),           # force held over the step, u_max*clip(a, -1, 1)
+    ("saturated", "?"),    # the action was outside [-1, 1]
+    ("status", "i8"),      # 0 running, 1 out of bounds, 2 non-finite (TERMINATION_REASONS)
+    ("target", "f8"),      # commanded well after the step (jump)
+    ("x", "f8"),           # state after the step
+    ("v", "f8"),
+    ("t", "f8"),           # time after the step, t0 + k*dt
+])
+
+
+class StepOutput(NamedTuple):
+    """What the step kernel fills: ``rows`` (N,) :data:`STEP_DTYPE` and ``obs`` (N, obs_dim)."""
+
+    rows: np.ndarray
+    obs: np.ndarray
+
+
+# ----------------------------------------------------------------------------- records
+def physics_record(params, rows: int = 1) -> np.ndarray:
+    """A :data:`PHYSICS_DTYPE` array of ``rows`` copies of ``params`` (OscillatorParams)."""
+    from .dynamics import power_mode
+
+    rec = np.zeros(rows, dtype=PHYSICS_DTYPE)
+    set_physics_row(rec, slice(None), params)
+    rec["p_mode"] = power_mode(float(params.p))
+    rec["q_mode"] = power_mode(float(params.q) - 1.0)
+    return rec
+
+
+def set_physics_row(rec: np.ndarray, i, params) -> None:
+    """Write ``params`` into row(s) ``i`` of a physics record (modes included)."""
+    from .dynamics import power_mode
+
+    for name in ("alpha", "p", "q", "delta", "gamma", "mu", "omega"):
+        rec[name][i] = float(getattr(params, name))
+    rec["p_mode"][i] = power_mode(float(params.p))
+    rec["q_mode"][i] = power_mode(float(params.q) - 1.0)
+
+
+def task_record(settings, rows: int = 1, *, terminate: bool = True) -> np.ndarray:
+    """A :data:`TASK_DTYPE` array of ``rows`` copies for validated env settings."""
+    rec = np.zeros(rows, dtype=TASK_DTYPE)
+    set_task_row(rec, slice(None), settings, terminate=terminate)
+    return rec
+
+
+def set_task_row(rec: np.ndarray, i, settings, *, terminate: bool = True) -> None:
+    """Write the task settings of ``settings`` (its ``params`` give the scales) into row(s) ``i``."""
+    st = settings
+    P = st.params
+    dw = P.is_double_well
+    vals = {
+        "task": TASKS[st.task], "terminate": 1 if terminate else 0, "u_max": st.u_max, "h": st.h,
+        "substeps": st.substeps, "dt": st.dt, "command_steps": st.command_steps,
+        "x_scale": st.x_scale, "well_bottom": st.x_b, "effort_weight": st.effort,
+        "hold_effort_weight": st.hold_effort, "guide_weight": st.guide_weight,
+        "x_bound": st.x_bound, "v_bound": st.v_bound,
+        "termination_penalty": st.termination_penalty,
+        "well_energy": float(P.potential(P.well_bottom)) if dw else 0.0,
+        "x_max": P.x_max if dw else np.inf, "safety": 1 if dw else 0,
+        "shaping_weight": st.shaping_weight if st.shaping else 0.0,
+        "shaping_gamma": st.shaping_gamma,
+    }
+    for name in TASK_DTYPE.names:
+        rec[name][i] = vals[name]
+
+
+def new_state(rows: int, ring: int) -> BatchState:
+    """Zeroed state of ``rows`` rows with a ring buffer of ``ring`` control steps (phase t = 0)."""
+    i8 = np.int64
+    return BatchState(np.zeros(rows), np.zeros(rows), np.ones(rows), np.zeros(rows),
+                      np.zeros(rows, dtype=i8), np.zeros(rows), np.ones(rows),
+                      np.zeros(rows, dtype=i8), np.zeros(rows, dtype=i8),
+                      np.zeros((ring, rows)), np.zeros((ring, rows)))
+
+
+def new_output(rows: int, task: str) -> StepOutput:
+    """Uninitialised output arrays for ``rows`` rows of ``task``."""
+    return StepOutput(np.empty(rows, dtype=STEP_DTYPE),
+                      np.empty((rows, OBS_DIM[task]), dtype=np.float32))
+
+
+def reset_rows(state: BatchState, idx, x0, v0, t0, target0, omega: float) -> None:
+    """Put rows ``idx`` at ``(x0, v0)`` at time ``t0`` with command ``target0``, in place."""
+    state.x[idx] = x0
+    state.v[idx] = v0
+    # math.cos/sin of the Python float product (NumPy's cos/sin may round differently in the
+    # last bit): the single and the vector env start bitwise alike
+    idx = np.atleast_1d(np.asarray(idx))
+    ts = np.broadcast_to(np.asarray(t0, dtype=np.float64), idx.shape)
+    state.c[idx] = [math.cos(omega * float(t)) for t in ts]
+    state.s[idx] = [math.sin(omega * float(t)) for t in ts]
+    state.k[idx] = 0
+    state.t0[idx] = t0
+    state.target[idx] = target0
+    state.since_flip[idx] = 0
+    state.ring[idx] = 0
+    state.buf_x[:, idx] = x0
+    state.buf_v[:, idx] = v0
+
+
+# ----------------------------------------------------------------------------- kernels
+@njit(cache=True, inline="always")
+def _clip(y, hi):
+    return min(max(y, -hi), hi)
+
+
+@njit(cache=True, inline="always")
+def _observation_row(obs, i, task, x, v, c, s, x_delayed, v_delayed, target, x_bound, v_bound):
+    """Row ``i`` of the float32 observation, clipped to the observation box: suppress
+    ``(x, v, cos, sin, x(t-T), v(t-T))``, jump ``(x, v, cos, sin, target)``."""
+    obs[i, 0] = _clip(x, x_bound)
+    obs[i, 1] = _clip(v, v_bound)
+    obs[i, 2] = _clip(c, 1.0)
+    obs[i, 3] = _clip(s, 1.0)
+    if task == 0:
+        obs[i, 4] = _clip(x_delayed, x_bound)
+        obs[i, 5] = _clip(v_delayed, v_bound)
+    else:
+        obs[i, 4] = target
+
+
+def _make_closed_loop(p_mode, q_mode, per_row):
+    # Closure over ints and a bool only: numba compiles them as constants (the power branches
+    # fold away and the shared-physics RK4 loop vectorises) and keys its on-disk cache on them.
+    # p_mode = q_mode = -1: the modes are read from the physics record at run time.
+    def closed_loop_step(actions, physics, task, state, rows, obs):
+        n_rows = state.x.shape[0]
+        tk = task[0]
+        u_max = tk.u_max
+        h = tk.h
+        substeps = tk.substeps
+        command_steps = tk.command_steps
+        code = tk.task
+        x, v, c, s = state.x, state.v, state.c, state.s
+        u = np.empty(n_rows)
+        x_prev = x.copy()
+        v_prev = v.copy()
+        # 1. actions -> held force (Gymnasium's clipping convention)
+        for i in range(n_rows):
+            a = actions[i]
+            rows[i].saturated = a > 1.0 or a < -1.0
+            u[i] = u_max * min(max(a, -1.0), 1.0)
+            rows[i].u = u[i]
+        # 2. RK4 substeps under zero-order hold
+        if per_row:
+            for i in range(n_rows):
+                ph = physics[i]
+                w = ph.omega
+                ch = math.cos(0.5 * w * h)
+                sh = math.sin(0.5 * w * h)
+                xi, vi, ci, si = x[i], v[i], c[i], s[i]
+                for _ in range(substeps):
+                    xi, vi, ci, si = _rk4(xi, vi, ci, si, u[i], h, ch, sh, ph.alpha, ph.p,
+                                          ph.q - 1.0, ph.delta, ph.gamma, ph.mu, ph.p_mode,
+                                          ph.q_mode)
+                x[i] = xi
+                v[i] = vi
+                c[i] = ci
+                s[i] = si
+        else:
+            ph = physics[0]
+            w = ph.omega
+            ch = math.cos(0.5 * w * h)
+            sh = math.sin(0.5 * w * h)
+            if p_mode < 0:  # modes read at run time (generic kernel)
+                _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
+                            ph.delta, ph.gamma, ph.mu, ph.p_mode, ph.q_mode, 0, n_rows)
+            else:
+                _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
+                            ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
+        # 3. ring buffer, reward, cost, status, observation
+        m = state.buf_x.shape[0]
+        for i in range(n_rows):
+            r = i if per_row else 0
+            ph = physics[r]
+            tr = task[r]
+            qm = q_mode if q_mode >= 0 else ph.q_mode
+            k = state.k[i]
+            # the slot after the current one holds the state one period ago (counters instead
+            # of k % m and k // command_steps: an integer division per row costs as much as
+            # the rest of this loop)
+            j = state.ring[i] + 1
+            if j == m:
+                j = 0
+            state.ring[i] = j
+            x_delayed = state.buf_x[j, i]
+            v_delayed = state.buf_v[j, i]
+            tg = state.target[i]
+            tg_new = tg
+            since = state.since_flip[i] + 1
+            if since == command_steps:
+                since = 0
+                tg_new = -tg
+            state.since_flip[i] = since
+            state.target[i] = tg_new
+            xn, vn, H, rew, cost, status = reward_cost_status(
+                tr, x_prev[i], v_prev[i], x[i], v[i], x_delayed, v_delayed, tg, tg_new,
+                min(max(actions[i], -1.0), 1.0), ph.delta, ph.gamma, ph.q, qm)
+            x[i] = xn
+            v[i] = vn
+            state.buf_x[j, i] = xn
+            state.buf_v[j, i] = vn
+            state.k[i] = k + 1
+            row = rows[i]
+            row.x = xn
+            row.v = vn
+            row.energy = H
+            row.reward = rew
+            row.cost = cost
+            row.status = status
+            row.target = tg_new
+            row.t = state.t0[i] + (k + 1) * tk.dt
+            _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
+                             tr.x_bound, tr.v_bound)
+    return closed_loop_step
+
+
+def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False):
+    """The compiled ``closed_loop_step(actions, physics, task, state, out)`` kernel.
+
+    ``p_mode, q_mode`` (:func:`dwo_env.dynamics.power_mode` of p and q - 1) are compiled in as
+    constants: the RK4 loop over the rows then has no power branches and vectorises (SIMD).
+    ``per_row``: ``physics`` and ``task`` have one row per state row (domain randomization;
+    the modes are read per row and the loop is not vectorised); otherwise their row 0 serves
+    every state row. Every row gets exactly the floating point operations of the same step
+    on its own, so a row of a batch and a single env agree bitwise.
+
+    Arguments, all in place: ``actions`` (N,) float64 normalized actions (finite; clipped
+    here), ``physics`` :data:`PHYSICS_DTYPE`, ``task`` :data:`TASK_DTYPE`, ``state`` the
+    :class:`BatchState`'s kernel handle (:func:`state_handle`; advanced), ``rows`` (N,)
+    :data:`STEP_DTYPE` and ``obs`` (N, obs_dim) float32 (filled).
+
+    Mode pairs outside :data:`dwo_env.dynamics.SPECIALISED_MODES` (and every ``per_row``
+    kernel) share one generic kernel that reads the modes from ``physics`` at run time.
+    """
+    from .dynamics import SPECIALISED_MODES
+
+    if per_row or (int(p_mode), int(q_mode)) not in SPECIALISED_MODES:
+        return _compiled_closed_loop(-1, -1, bool(per_row))
+    return _compiled_closed_loop(int(p_mode), int(q_mode), False)
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_closed_loop(p_mode: int, q_mode: int, per_row: bool):
+    return njit(cache=True)(_make_closed_loop(p_mode, q_mode, per_row))
+
+
+def entry_point(kernel, *args):
+    """``kernel`` compiled for the types of ``args``, as a callable that skips numba's dispatch.
+
+    Numba's dispatcher types every argument at every call (about 4 us for a named tuple of
+    arrays); the compiled overload's entry point does not. The caller must pass arguments of
+    exactly these types afterwards (the envs allocate them once).
+    """
+    kernel.compile(tuple(_typeof(a) for a in args))
+    sig = kernel.signatures[-1]
+    try:
+        return kernel.overloads[sig].entry_point
+    except (AttributeError, KeyError):  # pragma: no cover - numba internals moved
+        return kernel
+
+
+def _typeof(a):
+    from numba import typeof
+
+    return typeof(a)
+
+
+@njit(cache=True)
+def observe(physics, task, state, obs, per_row):
+    """Observations of rows just reset (their delayed state, the ring buffer's current slot,
+    is the initial state)."""
+    for i in range(state.x.shape[0]):
+        tr = task[i] if per_row else task[0]
+        j = state.ring[i]
+        _observation_row(obs, i, tr.task, state.x[i], state.v[i], state.c[i], state.s[i],
+                         state.buf_x[j, i], state.buf_v[j, i], state.target[i], tr.x_bound,
+                         tr.v_bound)
+
+
+@njit(cache=True)
+def energy(physics, x, v, per_row):
+    """``H(x_i, v_i)`` (the step kernel's operations; never NaN for a finite state)."""
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        ph = physics[i] if per_row else physics[0]
+        out[i] = _energy_checked(x[i], v[i], ph.delta, ph.gamma, ph.q, ph.q_mode)
+    return out
