@@ -321,7 +321,7 @@ class CoastingHold(Controller):
 
     def __init__(self, policy, params: OscillatorParams, u_max: float, H_hold: float = -0.01):
         super().__init__(u_max)
-        from analysis.policies import as_policy
+        from dwo_env.policies import as_policy
 
         if not (math.isfinite(H_hold) and H_hold < 0):
             raise ValueError(f"H_hold={H_hold!r} is out of range: allowed H_hold < 0 (below the barrier)")
@@ -504,7 +504,7 @@ class OGYLock(Controller):
         if len({(o.m, o.orbit.phase, o.u_max) for o in locks}) != 1:
             raise ValueError("locks must share control_steps_per_period, section phase and u_max")
         super().__init__(locks[0].u_max)
-        from analysis.policies import as_policy
+        from dwo_env.policies import as_policy
 
         self.policy = as_policy(policy)
         self.locks = locks

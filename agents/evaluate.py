@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dwo_env.env import make_settings
+from dwo_env.policies import as_policy
 
 from .rollout import rollout
 
@@ -238,7 +239,6 @@ class _torch_threads:
 def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, within_periods, lyapunov,
               progress, keep_traces):
     from analysis.lyapunov import max_lyapunov_batch
-    from analysis.policies import as_policy
     from analysis.zero_one import zero_one_test
 
     kw = dict(env_kwargs or {})

@@ -63,9 +63,10 @@ import numpy as np
 
 from dwo_env.dynamics import modes
 from dwo_env.params import OscillatorParams, check_params, check_step
+from dwo_env.policies import as_policy
 
 from . import _kernels as K
-from .policies import ControlSettings, as_policy
+from .policies import ControlSettings
 
 __all__ = [
     "max_lyapunov",
@@ -202,7 +203,7 @@ def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: in
     renorm_every : int, optional
         RK4 steps between renormalisations; default ``steps_per_period`` (one forcing period).
     policy : callable or SB3 model, optional
-        ``policy(obs[n, obs_dim]) -> actions[n, 1]`` (see :mod:`analysis.policies`); None is the
+        ``policy(obs[n, obs_dim]) -> actions[n, 1]`` (see :mod:`dwo_env.policies`); None is the
         uncontrolled oscillator.
     seed : int, optional
         Random initial perturbation directions (one per initial condition); None: (1, 1)/sqrt(2).

@@ -18,9 +18,10 @@ from typing import NamedTuple
 import numpy as np
 
 from dwo_env.params import OscillatorParams
+from dwo_env.policies import as_policy
 
 from . import _kernels as K
-from .policies import ControlSettings, as_policy
+from .policies import ControlSettings
 
 __all__ = ["poincare_section", "orbit", "Orbit", "PoincareSection"]
 

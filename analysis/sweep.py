@@ -83,14 +83,14 @@ A trajectory that escapes (becomes non-finite) gives NaN for its point (one warn
 
 Closed loop
 -----------
-With ``policy=`` (a policy callable or SB3 model, see :mod:`analysis.policies`) every point runs
+With ``policy=`` (a policy callable or SB3 model, see :mod:`dwo_env.policies`) every point runs
 the closed-loop driver of :func:`analysis.lyapunov.max_lyapunov_batch` (zero-order hold as the
 env, the policy acting on both trajectories, default ``d0 = 1e-4``). That driver takes one set of
 parameters per call, so a block loops over its points in Python (one policy call per control
 step per point): expect it to be orders of magnitude slower than the open loop. On Dask the
 policy is pickled into every task. With ``store=`` the policy must have a content identity
 (an SB3 model or torch module: its weights; a controller with ``describe()``: its gains;
-:func:`analysis.policies.zero_policy`) or be named by ``policy_key=``: a plain callable (a
+:func:`dwo_env.policies.zero_policy`) or be named by ``policy_key=``: a plain callable (a
 lambda, a closure) is refused, since two of them cannot be told apart.
 """
 
@@ -167,7 +167,7 @@ def policy_identity(policy, key: str | None = None) -> dict | None:
     Parameters
     ----------
     policy : callable or SB3-style model
-        As ``chaos_map``'s ``policy=`` (adapters of :mod:`analysis.policies` are unwrapped).
+        As ``chaos_map``'s ``policy=`` (adapters of :mod:`dwo_env.policies` are unwrapped).
     key : str, optional
         A user-supplied identity (any string that changes whenever the policy does); used as is.
 
@@ -178,10 +178,10 @@ def policy_identity(policy, key: str | None = None) -> dict | None:
         bytes of ``policy.policy.state_dict()`` or ``policy.state_dict()``: SB3 models and torch
         modules), ``"gains"`` (sha256 of the class and ``describe()``, plus ``params`` when it
         has them: the controllers of :mod:`agents.controllers`), ``"zero"`` for
-        :func:`analysis.policies.zero_policy`, ``"key"`` for a user key. None for any other
+        :func:`dwo_env.policies.zero_policy`, ``"key"`` for a user key. None for any other
         callable (two lambdas, or two closures of one factory, are indistinguishable by name).
     """
-    from .policies import zero_policy
+    from dwo_env.policies import zero_policy
 
     name = _qualname(policy)
     if key is not None:
@@ -387,7 +387,7 @@ def compute_block(spec: MapSpec, b: int, parallel: bool = False) -> dict:
 
 def _closed_block(spec: MapSpec, lo: int, hi: int, lyap: bool, strobe: bool):
     """Closed loop: one run of the closed-loop driver per point (it takes one params set)."""
-    from .policies import as_policy
+    from dwo_env.policies import as_policy
 
     pol = as_policy(spec.policy)
     cols = spec.columns(lo, hi)
@@ -482,7 +482,9 @@ def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, st
     ctl = None
     pid = None
     if closed:
-        from .policies import ControlSettings, as_policy
+        from dwo_env.policies import as_policy
+
+        from .policies import ControlSettings
 
         as_policy(policy)  # validates
         pid = policy_identity(policy, policy_key)

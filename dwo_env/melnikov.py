@@ -54,7 +54,7 @@ For a feedback ``u = policy(x, v, t)`` (the *state-time policy protocol*: arrays
 shape in, u of that shape out, physical force units) the first-order Melnikov function gains
 ``int v*(t) policy(x*(t), v*(t), t + t0) dt``, computed by a composite Gauss-Legendre rule on
 the truncated orbit (see :func:`orbit_quadrature`) with one batched policy call for all branches
-and all t0. :func:`from_observation_policy` adapts an env-observation policy
+and all t0. :func:`dwo_env.policies.from_observation_policy` adapts an env-observation policy
 (``obs[n, obs_dim] -> a[n, 1]`` in [-1, 1]) to this protocol.
 
 References
@@ -68,11 +68,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from .params import _root, require_double_well
+from .policies import StateTimePolicy
 
 __all__ = [
     "BRANCHES",
@@ -97,16 +98,11 @@ __all__ = [
     "orbit_quadrature",
     "controlled_melnikov",
     "melnikov_margin",
-    "from_observation_policy",
-    "minimal_observer",
     "melnikov_scales",
 ]
 
 #: Branch labels in the order of the leading axis of two-branch results: +1 (x > 0), -1 (x < 0).
 BRANCHES = (1, -1)
-
-#: A state-time policy: ``u = policy(x, v, t)`` on arrays of one shape, u of the same shape.
-StateTimePolicy = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 _LN2 = math.log(2.0)
 _GL_ORDER = 16  # Gauss-Legendre nodes per panel
@@ -673,7 +669,7 @@ def controlled_melnikov(
         shape (here ``(n_branches, len(t0_grid), n_nodes)``; x, v on the orbit, t the physical
         time ``t + t0``), returning the force u (physical units, not normalised) of the same
         shape (or broadcastable to it). Called exactly once. None: no control.
-        For an env-observation policy use :func:`from_observation_policy`.
+        For an env-observation policy use :func:`dwo_env.policies.from_observation_policy`.
     t0_grid : float or array_like
         Times of maximum excursion (forcing phase ``omega*t0``), 1-D or scalar.
     branch : {None, +1, -1}
@@ -822,69 +818,6 @@ def _parabola_vertex(ts: np.ndarray, ms: np.ndarray) -> float | None:
         return None
     tv = 0.5 * (ts[0] + ts[1]) - s1 / (2.0 * curv)
     return float(min(max(tv, ts[0]), ts[2]))
-
-
-def minimal_observer(omega: float) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-    """Observation builder ``(x, v, t) -> obs[n, 4] = (x, v, cos(omega t), sin(omega t))`` (float32).
-
-    The minimal Markov observation of DESIGN.md: the first four columns of DoubleWell-v0's
-    observation. A policy that also reads the task's columns (jump: the target well; suppress:
-    the delayed state, which is not a function of (x, v, t)) needs an observer that supplies
-    them, passed to :func:`from_observation_policy` in place of this one.
-    """
-    omega = float(omega)
-
-    def observe(x, v, t):
-        ph = omega * np.asarray(t, dtype=float)
-        return np.stack([x, v, np.cos(ph), np.sin(ph)], axis=-1).astype(np.float32)
-
-    return observe
-
-
-def from_observation_policy(
-    obs_policy: Callable[[np.ndarray], np.ndarray],
-    observe: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
-    *,
-    u_max: float,
-    clip: bool = True,
-) -> StateTimePolicy:
-    """Adapt an env-observation policy to the state-time protocol of :func:`controlled_melnikov`.
-
-    Parameters
-    ----------
-    obs_policy : callable
-        ``a = obs_policy(obs)`` with ``obs`` of shape ``(n, obs_dim)`` and a of shape ``(n, 1)``
-        or ``(n,)``: the normalised action in [-1, 1] (DESIGN.md's analysis protocol).
-    observe : callable
-        ``obs = observe(x, v, t)`` for 1-D arrays of length n, shape ``(n, obs_dim)``; e.g.
-        :func:`minimal_observer` or the env's own observation builder.
-    u_max : float
-        Force scale: ``u = u_max * a``.
-    clip : bool
-        Clip a to [-1, 1] (the env's convention for out-of-range actions).
-
-    Returns
-    -------
-    callable
-        ``u = policy(x, v, t)`` on arrays of any (equal) shape; one obs_policy call per call.
-    """
-    u_max = float(u_max)
-    if not (math.isfinite(u_max) and u_max >= 0):
-        raise ValueError(f"u_max={u_max!r}: from_observation_policy needs finite u_max >= 0")
-
-    def policy(x, v, t):
-        x, v, t = np.broadcast_arrays(np.asarray(x, float), np.asarray(v, float), np.asarray(t, float))
-        shape = x.shape
-        obs = observe(x.ravel(), v.ravel(), t.ravel())
-        a = np.asarray(obs_policy(obs), dtype=float)
-        if a.size != x.size:
-            raise ValueError(f"obs_policy returned {a.shape} for {x.size} observations; need (n, 1) or (n,)")
-        a = a.reshape(shape)
-        if clip:
-            a = np.clip(a, -1.0, 1.0)
-        return u_max * a
-
-    return policy
 
 
 # ---------------------------------------------------------------------------------- scales

@@ -9,7 +9,7 @@ from dwo_env import OscillatorParams
 from dwo_env.dynamics import modes, rk4_step
 from analysis.lyapunov import max_lyapunov, max_lyapunov_batch
 from analysis.poincare import orbit, poincare_section
-from analysis.policies import as_policy, from_callable, from_sb3, zero_policy
+from dwo_env.policies import as_policy, from_callable, from_sb3, zero_policy
 
 PAPER = OscillatorParams()
 LINEAR = OscillatorParams(alpha=0.1, p=1.0, q=2.5, delta=1.0, gamma=0.0, mu=0.05, omega=1.1)

@@ -245,7 +245,7 @@ def test_resume_with_another_policy_is_refused(tmp_path, first, second):
 
 
 def test_policy_identity_follows_content():
-    from analysis.policies import from_callable, from_sb3, zero_policy
+    from dwo_env.policies import from_callable, from_sb3, zero_policy
 
     a, b = _SB3Like([1.0, 2.0]), _SB3Like([1.0, 2.0])
     assert policy_identity(a) == policy_identity(b) == policy_identity(from_sb3(b))

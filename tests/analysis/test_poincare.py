@@ -8,7 +8,7 @@ import pytest
 from dwo_env import OscillatorParams, simulate
 from dwo_env.dynamics import modes, rk4_step
 from analysis.poincare import orbit, poincare_section
-from analysis.policies import zero_policy
+from dwo_env.policies import zero_policy
 
 PAPER = OscillatorParams()
 

@@ -125,7 +125,7 @@ def test_melnikov_ratio_undefined_is_nan():
 
 
 def test_closed_loop_with_zero_policy_equals_open_loop():
-    from analysis.policies import zero_policy
+    from dwo_env.policies import zero_policy
 
     axes = {"mu": [0.05, 0.24], "omega": [1.1]}
     kw = dict(transient_periods=5, periods=50, d0=1e-8, progress=False)
@@ -213,7 +213,7 @@ def test_dask_map_equals_local_map(client, local_map, tmp_path):
 
 
 def test_closed_loop_map_on_dask_equals_local(client):
-    from analysis.policies import from_callable
+    from dwo_env.policies import from_callable
 
     policy = from_callable(lambda obs: -0.5 * obs[:, 1:2])   # pickled into every task
     kw = dict(transient_periods=5, periods=50, block_size=1, progress=False, policy=policy,

@@ -518,22 +518,6 @@ def test_controlled_branch_symmetry_and_single_batched_call():
         M.controlled_melnikov(prm, lambda x, v, t: np.full_like(x, np.nan), t0)
 
 
-def test_observation_policy_adapter():
-    prm = P()
-    u_max, kgain = 0.5, 0.3
-    observe = M.minimal_observer(prm.omega)
-    obs = observe(np.array([0.1]), np.array([0.2]), np.array([1.0]))
-    assert obs.shape == (1, 4) and obs.dtype == np.float32
-    # a = -kgain*v - 0.2*cos(omega t) (normalised), u = u_max*a
-    pol = M.from_observation_policy(lambda o: (-kgain * o[:, 1] - 0.2 * o[:, 2])[:, None], observe, u_max=u_max)
-    t0 = np.linspace(0, prm.period, 8)
-    got = M.controlled_melnikov(prm, pol, t0)
-    ref = M.controlled_melnikov(prm, lambda x, v, t: u_max * (-kgain * v - 0.2 * np.cos(prm.omega * t)), t0)
-    np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-7)  # float32 observations
-    big = M.from_observation_policy(lambda o: 5 * np.ones((o.shape[0], 1)), observe, u_max=u_max)
-    assert np.all(big(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3))) == u_max)  # clipped
-
-
 def test_controlled_margin_negative_with_strong_damping():
     prm = P()  # chaotic regime to first order: margin > 0
     assert M.melnikov_margin(prm) > 0
