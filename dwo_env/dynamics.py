@@ -314,7 +314,8 @@ def simulate(params, x0: float, v0: float, t_end: float, dt: float, t0: float = 
     ValueError
         For a non-finite number, ``dt <= 0``, ``t_end <= t0`` or a non-integer step count.
     """
-    from .params import check_number, check_params
+    from .params import check_params
+    from .validation import check_number
 
     check_params(params, "simulate")
     for name, val in (("x0", x0), ("v0", v0), ("t_end", t_end), ("dt", dt), ("t0", t0)):

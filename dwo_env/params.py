@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 
 import numpy as np
+
+from .validation import check_number  # also importable as dwo_env.params.check_number (in __all__)
 
 __all__ = ["OscillatorParams", "FIELDS", "require_double_well", "check_number", "check_params",
            "check_step", "H_OMEGA_MAX"]
@@ -31,68 +32,6 @@ _RANGES = {
     "mu": (0.0, True, "mu >= 0 (forcing amplitude; a negative amplitude is a phase shift of pi)"),
     "omega": (0.0, False, "omega > 0 (forcing frequency)"),
 }
-
-
-def check_number(name: str, value, *, low: float = -math.inf, high: float = math.inf,
-                 low_open: bool = False, high_open: bool = False, integer: bool = False,
-                 allowed: str | None = None, what: str = ""):
-    """Validate one scalar setting and cast it (the one number validator of the package).
-
-    In the manner of Gymnasium's ``verify_number_and_cast``: a real number (Python int or
-    float, a NumPy integer or floating scalar, any :class:`numbers.Real`) is accepted; a bool,
-    a string, a complex number, None or any other object is refused with ``TypeError``. The
-    value must be finite and inside ``[low, high]`` (ends excluded with ``low_open`` /
-    ``high_open``), else ``ValueError``. Both messages name the field and the allowed range.
-
-    Parameters
-    ----------
-    name : str
-        The field's name, used in the messages (``what`` may prefix it, e.g. "reset option").
-    value : object
-        The value to check.
-    low, high : float
-        Bounds (infinite: unbounded on that side; the value itself must still be finite).
-    low_open, high_open : bool
-        Exclude the bound.
-    integer : bool
-        Require an integer (int or NumPy integer; a float is refused) and return an int.
-    allowed : str, optional
-        Text of the allowed range for the messages (default built from the bounds).
-
-    Returns
-    -------
-    float or int
-        ``float(value)`` (``int(value)`` with ``integer``).
-
-    Raises
-    ------
-    TypeError
-        If ``value`` is not a real number (or not an integer with ``integer=True``).
-    ValueError
-        If it is not finite or outside the bounds.
-    """
-    label = f"{what} {name}".strip()
-    if allowed is None:
-        parts = []
-        if low > -math.inf:
-            parts.append(f"{name} {'>' if low_open else '>='} {low:g}")
-        if high < math.inf:
-            parts.append(f"{name} {'<' if high_open else '<='} {high:g}")
-        allowed = (" and ".join(parts) + ", finite") if parts else f"finite {name}"
-    kind = "an integer" if integer else "a real number"
-    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in ("iu" if integer else "iuf"):
-        value = value.item()  # a 0-d real array is read as its scalar
-    ok = isinstance(value, numbers.Integral if integer else numbers.Real) and \
-        not isinstance(value, (bool, np.bool_))
-    if not ok:
-        raise TypeError(f"{label}={value!r} must be {kind} (got {type(value).__name__}); "
-                        f"allowed {allowed}")
-    val = int(value) if integer else float(value)
-    inside = math.isfinite(val) and (val > low if low_open else val >= low) and \
-        (val < high if high_open else val <= high)
-    if not inside:
-        raise ValueError(f"{label}={value!r} is out of range: allowed {allowed}")
-    return val
 
 
 def _check_field(name: str, value) -> float:
