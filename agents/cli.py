@@ -182,7 +182,7 @@ def build_policies(names, task, env_kwargs):
     updated by ``env_kwargs``); a jump name with ``+coast`` appended is wrapped
     in :class:`~agents.controllers.CoastingHold`. ``pyragas`` uses the gains tuned for the shipped
     suppress agent's card (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
-    from dwo_env.env import make_settings
+    from dwo_env.settings import make_settings
 
     from . import controllers as C
     from .evaluate import evaluation_kwargs

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dwo_env.env import make_settings
+from dwo_env.settings import make_settings
 
 from .rollout import rollout
 

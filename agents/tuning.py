@@ -56,7 +56,7 @@ def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.035, 0.05, 0.075, 0.1, 0
 def tune_cancellation_margin(env_kwargs: dict, margins=(-0.3, -0.2, -0.1, 0.0, 0.1), *, n: int = 32,
                              periods: float = 500, seed: int = 0, min_success: float = 0.95):
     """Sweep the margin of the cancellation controller (negative: partial cancellation)."""
-    from dwo_env.env import make_settings
+    from dwo_env.settings import make_settings
 
     st = make_settings(task="suppress", **env_kwargs)
     rows = []

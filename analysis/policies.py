@@ -142,8 +142,8 @@ class ControlSettings:
     @classmethod
     def make(cls, control_steps_per_period=20, u_max=0.1, task="suppress",
              task_options: dict | None = None) -> "ControlSettings":
-        """Validate through :func:`dwo_env.env.make_settings` (same errors as the env's kwargs)."""
-        from dwo_env.env import make_settings
+        """Validate through :func:`dwo_env.settings.make_settings` (same errors as the env's kwargs)."""
+        from dwo_env.settings import make_settings
 
         opts = dict(task_options or {})
         unknown = set(opts) - set(_TASK_OPTIONS)

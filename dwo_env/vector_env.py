@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import dynamics, tasks
-from .env import _RESET_OPTIONS, _finite_option, make_settings, melnikov_info
+from .settings import _RESET_OPTIONS, make_settings, melnikov_info
 
 __all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env", "check_actions"]
 

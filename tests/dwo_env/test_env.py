@@ -18,7 +18,7 @@ def task(request):
 def test_registered_and_reachable_by_module_prefix():
     env = gym.make("dwo_env:DoubleWell-v0")
     assert isinstance(env.unwrapped, DoubleWellEnv)
-    from dwo_env.env import DEFAULT_STEPS
+    from dwo_env.settings import DEFAULT_STEPS
 
     assert DEFAULT_STEPS == 2000  # max_periods (100) * control_steps_per_period (20)
     assert gym.spec("DoubleWell-v0").max_episode_steps is None  # the env truncates itself

@@ -74,7 +74,7 @@ def test_vec_monitor_info_keywords_and_vec_normalize():
             raw = infos[i]["terminal_observation"]
             assert raw.shape == (6,) and np.isfinite(raw).all()
     assert len(episodes) == 2 * N
-    from dwo_env.env import make_settings, melnikov_info
+    from dwo_env.settings import make_settings, melnikov_info
 
     ratio = melnikov_info(make_settings(mu=0.6).params)["mu_ratio"]
     for ep in episodes:

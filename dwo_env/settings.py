@@ -1,0 +1,405 @@
+"""Settings of ``DoubleWell-v0`` and their validation (shared by the single and the vector env).
+
+:func:`make_settings` turns the env's keyword arguments (the :class:`~dwo_env.params.OscillatorParams`
+fields and the env settings) into a frozen :class:`EnvSettings`, refusing a bad value with a
+``TypeError`` or ``ValueError`` that names the argument and the allowed range (the validators of
+:mod:`dwo_env.validation`); :func:`check_physics` refuses parameters a fixed-step simulation cannot
+honour; :func:`check_action` and ``_finite_option`` check an action and a reset option. The
+arguments and their bounds are documented in :class:`dwo_env.env.DoubleWellEnv` (Arguments).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+from gymnasium import spaces
+
+from . import tasks
+from .params import FIELDS, OscillatorParams, check_step
+from .validation import check_number, check_positive
+
+__all__ = ["EnvSettings", "make_settings", "DEFAULT_STEPS", "check_physics", "check_action",
+           "melnikov_info", "RANDOMIZABLE", "MAX_STEP_COUNT", "MAX_PER_PERIOD", "MAX_WEIGHT",
+           "MAX_BOUND", "SCALE_LIMIT", "DEPTH_LIMIT"]
+
+_RESET_OPTIONS = ("x0", "v0", "t0", "target_well")
+
+
+#: Bounds of the env settings (documented in DoubleWellEnv's Arguments): episode and command
+#: lengths in control steps, the per-period counts, the reward weights and the length scales.
+MAX_STEP_COUNT = 10**15
+MAX_PER_PERIOD = 10**5
+MAX_WEIGHT = 1e6
+MAX_BOUND = 1e30
+#: A double well's scales x_b (well bottom) and x_max (homoclinic excursion) must lie within
+#: [1/SCALE_LIMIT, SCALE_LIMIT] (rewards divide by them; q close to 2 makes them huge or tiny).
+SCALE_LIMIT = 1e50
+#: ... and the well depth |V(x_b)| at most DEPTH_LIMIT.
+DEPTH_LIMIT = 1e300
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSettings:
+    """Validated env settings (shared by the single and the vector env); see DoubleWellEnv."""
+
+    params: OscillatorParams
+    task: str = "suppress"
+    u_max: float = 0.1
+    control_steps_per_period: int = 20
+    substeps: int = 10
+    max_periods: float = 100.0
+    x_bound: float = 10.0
+    v_bound: float = 10.0
+    init_x: float = 1.5
+    init_v: float = 1.0
+    effort_weight: float | None = None
+    command_periods: float = 10.0
+    termination_penalty: float = 10.0
+    shaping: bool = False
+    shaping_weight: float = 1.0
+    shaping_gamma: float = 0.99
+    guide_weight: float = 0.0
+    hold_effort_weight: float | None = None
+    #: domain randomization: ((field, low, high), ...) in FIELDS order, drawn at every reset
+    randomize: tuple = ()
+    #: parameter fields appended to the observation (after the task's columns), in FIELDS order
+    observe_params: tuple = ()
+    #: gamma was not given: it follows q (OscillatorParams' default) when q is drawn
+    gamma_follows_q: bool = False
+
+    # derived -----------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """Control interval ``T / control_steps_per_period``."""
+        return self.params.period / self.control_steps_per_period
+
+    @property
+    def h(self) -> float:
+        """RK4 step ``dt / substeps``."""
+        return self.dt / self.substeps
+
+    @property
+    def max_steps(self) -> int:
+        return int(round(self.max_periods * self.control_steps_per_period))
+
+    @property
+    def command_steps(self) -> int:
+        return max(1, int(round(self.command_periods * self.control_steps_per_period)))
+
+    @property
+    def task_code(self) -> int:
+        return tasks.TASKS[self.task]
+
+    @property
+    def effort(self) -> float:
+        if self.effort_weight is None:
+            return tasks.TASK_DEFAULTS[self.task]["effort_weight"]
+        return self.effort_weight
+
+    @property
+    def hold_effort(self) -> float:
+        """Effort weight of a jump step that ends captured in the target well."""
+        return self.effort if self.hold_effort_weight is None else self.hold_effort_weight
+
+    @property
+    def x_scale(self) -> float:
+        return self.params.x_max if self.params.is_double_well else 1.0
+
+    @property
+    def x_b(self) -> float:
+        return self.params.well_bottom if self.params.is_double_well else 1.0
+
+    def observation_space(self) -> spaces.Box:
+        xb, vb = self.x_bound, self.v_bound
+        if self.task == "suppress":
+            high = np.array([xb, vb, 1, 1, xb, vb], dtype=np.float32)
+        else:
+            high = np.array([xb, vb, 1, 1, 1], dtype=np.float32)
+        low = -high
+        if self.observe_params:
+            ranges = {name: (lo, hi) for name, lo, hi in self.randomize}
+            if self.gamma_follows_q and "q" in ranges and "gamma" not in ranges:
+                ranges["gamma"] = ranges["q"]  # gamma follows the drawn q (draw_params)
+            fixed = {name: (getattr(self.params, name),) * 2 for name in FIELDS}
+            lo, hi = zip(*[ranges.get(name, fixed[name]) for name in self.observe_params])
+            low = np.concatenate([low, np.array(lo, dtype=np.float32)])
+            high = np.concatenate([high, np.array(hi, dtype=np.float32)])
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def draw_params(self, rng: np.random.Generator) -> OscillatorParams:
+        """Parameters of a new episode: ``params`` with the ``randomize`` fields drawn
+        uniformly (one ``rng.uniform`` per field, in FIELDS order); ``params`` itself when
+        nothing is randomized (no draw)."""
+        if not self.randomize:
+            return self.params
+        vals = {name: float(rng.uniform(lo, hi)) for name, lo, hi in self.randomize}
+        if self.gamma_follows_q and "gamma" not in vals and "q" in vals:
+            vals["gamma"] = vals["q"]
+        return self.params.replace(**vals)
+
+    def param_obs(self, params: OscillatorParams) -> np.ndarray:
+        """The float32 observation columns of ``observe_params`` for ``params``."""
+        return np.array([getattr(params, name) for name in self.observe_params], dtype=np.float32)
+
+    def for_params(self, params: OscillatorParams) -> "EnvSettings":
+        """These settings with other physical parameters (an episode's draw)."""
+        return dataclasses.replace(self, params=params)
+
+
+DEFAULT_STEPS = EnvSettings(OscillatorParams()).max_steps
+
+
+def make_settings(**kwargs) -> EnvSettings:
+    """Validate env kwargs (OscillatorParams fields and env settings) into :class:`EnvSettings`.
+
+    Raises ``TypeError`` for a value of the wrong type and ``ValueError`` for one out of range,
+    naming the argument and the allowed range (see :class:`DoubleWellEnv`, Arguments).
+    """
+    params, rest = OscillatorParams.from_kwargs(kwargs)
+    names = {f.name for f in dataclasses.fields(EnvSettings)} - {"params", "gamma_follows_q"}
+    unknown = set(rest) - names
+    if unknown:
+        raise ValueError(f"unknown DoubleWell-v0 argument(s) {sorted(unknown)}; allowed: "
+                         f"{sorted(names | set(FIELDS))}")
+    s = dict(rest)
+    task = s.get("task", "suppress")
+    if not isinstance(task, str):
+        raise TypeError(f"task={task!r} must be a string: allowed {sorted(tasks.TASKS)}")
+    if task not in tasks.TASKS:
+        raise ValueError(f"task={task!r} is not a task: allowed {sorted(tasks.TASKS)}")
+    for name in ("u_max", "max_periods", "command_periods"):
+        if name in s:
+            s[name] = check_positive(name, s[name])
+    for name in ("x_bound", "v_bound"):
+        if name in s:
+            s[name] = check_number(name, s[name], low=0, low_open=True, high=MAX_BOUND,
+                                   allowed=f"0 < {name} <= 1e30 (observations are float32)")
+    defaults = EnvSettings(params)
+    for name, bound in (("init_x", "x_bound"), ("init_v", "v_bound")):
+        hi = s.get(bound, getattr(defaults, bound))
+        if name in s:
+            s[name] = check_number(name, s[name], low=0, high=hi,
+                                   allowed=f"0 <= {name} <= {bound} = {hi!r} (the start must lie "
+                                           "inside the observation space)")
+        elif getattr(defaults, name) > hi:
+            raise ValueError(f"init_{bound[0]}={getattr(defaults, name)!r} (the default) exceeds "
+                             f"{bound}={hi!r}: allowed 0 <= init_{bound[0]} <= {bound}; pass a smaller "
+                             f"init_{bound[0]}")
+    for name in ("termination_penalty", "shaping_weight", "guide_weight"):
+        if name in s:
+            s[name] = check_positive(name, s[name], allow_zero=True, high=MAX_WEIGHT)
+    for name in ("control_steps_per_period", "substeps"):
+        if name in s:
+            s[name] = check_positive(name, s[name], integer=True, high=MAX_PER_PERIOD)
+    for name in ("effort_weight", "hold_effort_weight"):
+        if s.get(name) is not None:
+            s[name] = check_positive(name, s[name], allow_zero=True, high=MAX_WEIGHT)
+    if "shaping_gamma" in s:
+        s["shaping_gamma"] = check_number("shaping_gamma", s["shaping_gamma"], low=0.0, low_open=True,
+                                          high=1.0)
+    if "shaping" in s and not isinstance(s["shaping"], (bool, np.bool_)):
+        raise TypeError(f"shaping={s['shaping']!r} must be True or False")
+    if "shaping" in s:
+        s["shaping"] = bool(s["shaping"])
+    s["gamma_follows_q"] = "gamma" not in kwargs
+    check_physics(params, control_steps_per_period=s.get("control_steps_per_period", 20),
+                  substeps=s.get("substeps", 10))
+    if "randomize" in s:
+        s["randomize"] = _check_randomize(s["randomize"], params, s["gamma_follows_q"],
+                                          s.get("control_steps_per_period", 20), s.get("substeps", 10))
+    if "observe_params" in s:
+        s["observe_params"] = _check_observe(s["observe_params"])
+    settings = EnvSettings(params=params, **s)
+    steps = settings.max_periods * settings.control_steps_per_period
+    if not steps <= MAX_STEP_COUNT:
+        raise ValueError(f"max_periods={settings.max_periods!r} is out of range: allowed "
+                         f"max_periods*control_steps_per_period <= 1e15 control steps")
+    if settings.max_steps < 1:
+        raise ValueError(f"max_periods={settings.max_periods!r} gives no control step; allowed "
+                         f"max_periods >= 1/control_steps_per_period")
+    if not settings.command_periods * settings.control_steps_per_period <= MAX_STEP_COUNT:
+        raise ValueError(f"command_periods={settings.command_periods!r} is out of range: allowed "
+                         f"command_periods*control_steps_per_period <= 1e15 control steps")
+    return settings
+
+
+def _confining(params: OscillatorParams) -> bool:
+    """The potential ``delta x^2/2 + gamma |x|^q/q`` grows to +inf as |x| -> inf."""
+    d, g, q = params.delta, params.gamma, params.q
+    if q > 2:
+        return g > 0 or (g == 0 and d > 0)
+    if q < 2:
+        return d > 0 or (d == 0 and g > 0)
+    return d + g > 0
+
+
+def _scale_logs(params: OscillatorParams) -> tuple[float, float]:
+    """``(max |ln x_b|, |ln x_max|, ln |V_b|)`` of a double well (logs: no overflow), with the
+    well depth ``V_b = V(x_b) = delta/2*(1 - 2/q)*x_b^2``."""
+    lb = params.log_well_bottom
+    depth = math.log(-0.5 * params.delta) + math.log1p(-2.0 / params.q) + 2.0 * lb
+    return max(abs(lb), abs(params.log_x_max)), depth
+
+
+def _box_scale_logs(corners) -> tuple[float, float]:
+    """Bounds of :func:`_scale_logs` over a randomize box from its corners' parameters.
+
+    ``ln x_b = (ln(-delta) - ln gamma)/(q-2)``, ``ln x_max = (ln(-delta) + ln(q/2) - ln gamma)/(q-2)``:
+    the numerators are monotone in each field (largest magnitude at a corner) and the divisor
+    is smallest at the lowest q, so ``max|numerator|/(q_low - 2)`` bounds the scales on the box.
+    """
+    q_low = min(P.q for P in corners)
+    num = max(max(abs(math.log(-P.delta) - math.log(P.gamma)),
+                  abs(math.log(-P.delta) + math.log(0.5 * P.q) - math.log(P.gamma))) for P in corners)
+    bound = num / (q_low - 2.0)
+    depth = max(math.log(-0.5 * P.delta) for P in corners) + 2.0 * bound
+    return bound, depth
+
+
+def check_physics(params: OscillatorParams, *, control_steps_per_period: int = 20,
+                  substeps: int = 10, scale_logs: tuple[float, ...] | None = None) -> None:
+    """Refuse, with a ValueError naming the fields, parameters the env cannot honestly simulate.
+
+    * the potential must confine (grow to +inf for large |x|): q > 2 needs gamma > 0, q < 2
+      needs delta > 0 (q = 2: delta + gamma > 0); otherwise every trajectory may escape;
+    * a double well's length scales x_b and x_max within [1e-50, 1e50] (q close to 2 with
+      -delta/gamma away from 1 makes them astronomically large or small);
+    * the RK4 step ``h = T/(control_steps_per_period*substeps)`` resolves the well's own
+      time scale (:func:`dwo_env.params.check_step`).
+    """
+    if not _confining(params):
+        raise ValueError(
+            f"q={params.q!r}, delta={params.delta!r}, gamma={params.gamma!r}: the potential "
+            "delta*x^2/2 + gamma*|x|^q/q is unbounded below (every trajectory can escape); allowed: "
+            "q > 2 with gamma > 0 (the double well needs delta < 0 too), q < 2 with delta > 0, "
+            "q = 2 with delta + gamma > 0")
+    if params.is_double_well:
+        ln_scale, ln_depth = _scale_logs(params) if scale_logs is None else scale_logs
+        if ln_scale > math.log(SCALE_LIMIT):
+            raise ValueError(
+                f"q={params.q!r}, delta={params.delta!r}, gamma={params.gamma!r}: the well bottom "
+                f"x_b = (-delta/gamma)^(1/(q-2)) or the excursion x_max = (-delta*q/(2*gamma))^(1/(q-2)) "
+                f"is exp(+-{ln_scale:.4g}); allowed 1e-50 <= x_b, x_max <= 1e50 (q closer to 2 "
+                "needs -delta/gamma closer to 1; gamma = q and delta = -2 keep x_max = 1)")
+        if ln_depth > math.log(DEPTH_LIMIT):
+            raise ValueError(
+                f"delta={params.delta!r}, q={params.q!r}, gamma={params.gamma!r}: the well depth "
+                f"|V(x_b)| = -delta/2*(1 - 2/q)*x_b^2 is exp({ln_depth:.4g}); allowed |V(x_b)| <= 1e300 "
+                "(energies must be representable)")
+    n = control_steps_per_period * substeps
+    check_step(params, params.period / n,
+               f"T/(control_steps_per_period*substeps) = T/{n}")
+
+
+#: Fields that ``randomize`` may draw (omega fixes the control interval, so it stays fixed).
+RANDOMIZABLE = ("alpha", "p", "q", "delta", "gamma", "mu")
+
+
+def _check_randomize(spec, params: OscillatorParams, gamma_follows_q: bool,
+                     control_steps_per_period: int = 20, substeps: int = 10) -> tuple:
+    if spec is None:
+        return ()
+    if not isinstance(spec, dict):
+        raise TypeError(f"randomize={spec!r} must be a dict {{field: (low, high)}} with fields "
+                        f"from {RANDOMIZABLE}")
+    bad = [k for k in spec if k not in RANDOMIZABLE]
+    if bad:
+        raise ValueError(f"randomize: field(s) {bad} cannot be randomized; allowed {RANDOMIZABLE}"
+                         + (" (omega fixes the control interval)" if "omega" in bad else ""))
+    out = []
+    for name in FIELDS:
+        if name not in spec:
+            continue
+        pair = spec[name]
+        if isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2:
+            raise TypeError(f"randomize[{name!r}]={pair!r} must be a pair (low, high) of real numbers")
+        lo, hi = (check_number(f"randomize[{name!r}]", b) for b in pair)
+        if not lo <= hi:
+            raise ValueError(f"randomize[{name!r}]=({lo!r}, {hi!r}) is out of range: allowed finite "
+                             "low <= high")
+        out.append((name, lo, hi))
+    # every corner of the box must be a valid oscillator of the same kind (the conditions are
+    # monotone in each field, so the corners bound the box)
+    corners = []
+    for corner in itertools.product(*[(lo, hi) for _, lo, hi in out]):
+        vals = {name: val for (name, _, _), val in zip(out, corner)}
+        if gamma_follows_q and "gamma" not in vals and "q" in vals:
+            vals["gamma"] = vals["q"]
+        try:
+            P = params.replace(**vals)
+        except ValueError as err:
+            raise ValueError(f"randomize={spec!r}: the corner {vals} is not a valid oscillator: {err}") from None
+        if P.is_double_well != params.is_double_well:
+            raise ValueError(f"randomize={spec!r}: the corner {vals} is "
+                             f"{'not ' if params.is_double_well else ''}a double well, unlike the base "
+                             "parameters; allowed ranges keep delta < 0, gamma > 0, q > 2 (or all not)")
+        corners.append((vals, P))
+    bound = _box_scale_logs([P for _, P in corners]) if params.is_double_well else None
+    for vals, P in corners:
+        try:
+            check_physics(P, control_steps_per_period=control_steps_per_period, substeps=substeps,
+                          scale_logs=bound)
+        except ValueError as err:
+            raise ValueError(f"randomize={spec!r}: at the corner {vals} (or inside the box): {err}") from None
+    return tuple(out)
+
+
+def _check_observe(spec) -> tuple:
+    if spec is None:
+        return ()
+    if isinstance(spec, str):
+        names = (spec,)
+    else:
+        try:
+            names = tuple(spec)
+        except TypeError:
+            raise TypeError(f"observe_params={spec!r} must be a field name or a sequence of field "
+                            f"names from {FIELDS}") from None
+    bad = [n for n in names if not isinstance(n, str) or n not in FIELDS]
+    if bad:
+        raise ValueError(f"observe_params: {bad} are not parameter fields; allowed {FIELDS}")
+    return tuple(n for n in FIELDS if n in names)
+
+
+def melnikov_info(params: OscillatorParams) -> dict:
+    """``{"mu_c": .., "mu_ratio": mu/mu_c}`` for a double well (empty otherwise): info keys."""
+    if not params.is_double_well:
+        return {}
+    from .melnikov import melnikov_scales
+
+    sc = melnikov_scales(params)
+    return {"mu_c": float(sc.mu_c), "mu_ratio": float(sc.mu_ratio)}
+
+
+def check_action(action, u_max: float) -> tuple[float, float, bool]:
+    """``(a, u, saturated)`` for one action: clipped to [-1, 1] (Gymnasium's convention).
+
+    The action must be a real number or a real array of shape (1,) (int or float dtype); a
+    bool, complex, string or object array raises ``TypeError``, another shape or a non-finite
+    value ``ValueError``.
+    """
+    arr = np.asarray(action)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"action={action!r} must be a real number or a real array of shape (1,) "
+                        f"(got dtype {arr.dtype}); allowed: a finite number (clipped to [-1, 1])")
+    if arr.shape not in ((1,), ()):
+        raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
+    a = float(arr.reshape(-1)[0])
+    if not math.isfinite(a):
+        raise ValueError(f"action={a!r} is not finite; allowed: a finite number (clipped to [-1, 1])")
+    sat = a > 1.0 or a < -1.0
+    if sat:
+        a = 1.0 if a > 1.0 else -1.0
+    return a, u_max * a, sat
+
+
+def _finite_option(options, name, default, bound=math.inf, bound_name=None):
+    """A reset option: a real number, finite, ``|value| <= bound`` (the observation space's)."""
+    if name not in options:
+        return default
+    allowed = f"|{name}| <= {bound_name} = {bound!r}" if bound_name else f"finite {name}"
+    return check_number(name, options[name], low=-bound, high=bound, allowed=allowed,
+                        what="reset option")
