@@ -49,6 +49,7 @@ import warnings
 import numpy as np
 from numba import njit, prange
 
+from dwo_env import validation
 from dwo_env.dynamics import _accel, _rk4, power_mode
 from dwo_env.params import FIELDS, OscillatorParams
 
@@ -615,27 +616,16 @@ def check_params(params) -> OscillatorParams:
 
 
 def check_int(name: str, value, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        if isinstance(value, (float, np.floating)) and float(value).is_integer():
-            value = int(value)
-        else:
-            raise ValueError(f"{name}={value!r} must be an integer >= {minimum}")
-    value = int(value)
-    if value < minimum:
-        raise ValueError(f"{name}={value!r} is out of range: allowed {name} >= {minimum}")
-    return value
+    """An integer ``>= minimum`` (an integral float too); ``ValueError`` otherwise (lenient
+    :func:`dwo_env.validation.check_int`)."""
+    return validation.check_int(name, value, low=minimum, lenient=True)
 
 
 def check_float(name: str, value, *, positive: bool = False) -> float:
-    try:
-        val = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r} must be a real number") from None
-    if not math.isfinite(val):
-        raise ValueError(f"{name}={value!r} must be finite")
-    if positive and not val > 0:
-        raise ValueError(f"{name}={value!r} is out of range: allowed {name} > 0")
-    return val
+    """A finite real (``> 0`` with ``positive``); ``ValueError`` otherwise (lenient
+    :func:`dwo_env.validation.check_float`)."""
+    return validation.check_float(name, value, low=0.0 if positive else -math.inf,
+                                  low_open=positive, lenient=True)
 
 
 def check_states(x0, v0) -> tuple[np.ndarray, np.ndarray, bool]:
