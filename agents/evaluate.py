@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dwo_env.env import make_settings
 from dwo_env.policies import as_policy
+from dwo_env.settings import make_settings
 
 from .rollout import rollout
 
