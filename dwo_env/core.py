@@ -150,6 +150,7 @@ STEP_DTYPE = np.dtype([
     ("x", "f8"),           # state after the step
     ("v", "f8"),
     ("t", "f8"),           # time after the step, t0 + k*dt
+    ("well", "i8"),        # sgn(x) after the step
 ])
 
 
@@ -278,6 +279,13 @@ def _make_closed_loop(p_mode, q_mode, per_row):
         command_steps = tk.command_steps
         code = tk.task
         x, v, c, s = state.x, state.v, state.c, state.s
+        # 0. refuse non-finite actions before anything moves (the caller raises)
+        bad = 0
+        for i in range(n_rows):
+            if not math.isfinite(actions[i]):
+                bad += 1
+        if bad:
+            return bad
         u = np.empty(n_rows)
         x_prev = x.copy()
         v_prev = v.copy()
@@ -356,8 +364,10 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             row.status = status
             row.target = tg_new
             row.t = state.t0[i] + (k + 1) * tk.dt
+            row.well = (xn > 0.0) - (xn < 0.0)
             _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
                              tr.x_bound, tr.v_bound)
+        return 0
     return closed_loop_step
 
 
@@ -374,7 +384,8 @@ def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False):
     Arguments, all in place: ``actions`` (N,) float64 normalized actions (finite; clipped
     here), ``physics`` :data:`PHYSICS_DTYPE`, ``task`` :data:`TASK_DTYPE`, ``state`` the
     :class:`BatchState`'s kernel handle (:func:`state_handle`; advanced), ``rows`` (N,)
-    :data:`STEP_DTYPE` and ``obs`` (N, obs_dim) float32 (filled).
+    :data:`STEP_DTYPE` and ``obs`` (N, obs_dim) float32 (filled). Returns the number of
+    non-finite actions: when it is not 0 nothing was changed (the envs raise).
 
     Mode pairs outside :data:`dwo_env.dynamics.SPECIALISED_MODES` (and every ``per_row``
     kernel) share one generic kernel that reads the modes from ``physics`` at run time.

@@ -150,13 +150,14 @@ class DoubleWellVectorEnv(VectorEnv):
         core.observe(self._physics, self._task, self._state_handle, obs, self._randomized)
         return self._with_params(obs)
 
-    def _infos(self, u, sat, H, target, status=None, t=None, x=None, v=None) -> dict[str, Any]:
+    def _infos(self, u, sat, H, target, status=None, t=None, x=None, v=None, well=None) -> dict[str, Any]:
         state = self._state
         if t is None:
             t = state.t0 + state.k * self.dt
         x = state.x.copy() if x is None else x
         v = state.v.copy() if v is None else v
-        well = np.sign(x).astype(np.int64)
+        if well is None:
+            well = np.sign(x).astype(np.int64)
         infos = {"t": t, "x": x, "v": v, "u": u,
                  "saturated": sat, "energy": H, "well": well, "in_well": H < 0.0}
         if self.task == "jump":
@@ -198,16 +199,17 @@ class DoubleWellVectorEnv(VectorEnv):
             raise RuntimeError("DoubleWellVectorEnv.step() called before reset(); call reset() first")
         N = self.num_envs
         acts = check_actions(actions, N)
-        if not np.isfinite(acts).all():
-            raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
         rows, obs = core.new_output(N, self.task)
-        self._step_kernel(acts.reshape(N), self._physics, self._task, self._state_handle, rows, obs)
-        r, H, cost, u, sat, status, target, t = (rows[name].copy() for name in (
+        if self._step_kernel(acts.reshape(N), self._physics, self._task, self._state_handle, rows, obs):
+            raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
+        # the results are field views of this step's own rows array (not copied: nothing else
+        # writes to it)
+        r, H, cost, u, sat, status, target, t = (rows[name] for name in (
             "reward", "energy", "cost", "u", "saturated", "status", "target", "t"))
         obs = self._with_params(obs)
         terminated = status != 0
         truncated = self._state.k >= self.max_steps
-        infos = self._infos(u, sat, H, target, status, t, rows["x"].copy(), rows["v"].copy())
+        infos = self._infos(u, sat, H, target, status, t, rows["x"], rows["v"], rows["well"])
         infos["cost"] = cost
         infos["_cost"] = self._all
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
