@@ -25,7 +25,9 @@ import numpy as np
 
 from dwo_env.params import OscillatorParams
 
-from . import _kernels as K
+from ._checks import check_float, check_int, check_params, check_schedule
+from ._drivers import run_open
+from ._results import lane_params
 
 __all__ = ["basins", "Basins", "Attractor"]
 
@@ -105,32 +107,32 @@ def basins(params: OscillatorParams, x_range=(-2.0, 2.0), v_range=(-2.0, 2.0), r
     -------
     Basins
     """
-    K.check_params(params)
-    tr, n, spp, _ = K.check_schedule(transient_periods, periods, steps_per_period)
+    check_params(params)
+    tr, n, spp, _ = check_schedule(transient_periods, periods, steps_per_period)
     if method not in ("well", "attractor"):
         raise ValueError(f"method={method!r}: allowed 'well' or 'attractor'")
     if np.ndim(resolution) == 0:
-        nx = nv = K.check_int("resolution", resolution, 2)
+        nx = nv = check_int("resolution", resolution, 2)
     else:
         if len(resolution) != 2:
             raise ValueError(f"resolution={resolution!r}: give an int or (n_x, n_v)")
-        nx = K.check_int("resolution", resolution[0], 2)
-        nv = K.check_int("resolution", resolution[1], 2)
+        nx = check_int("resolution", resolution[0], 2)
+        nv = check_int("resolution", resolution[1], 2)
     xg = _grid("x_range", x_range, nx)
     vg = _grid("v_range", v_range, nv)
-    ph = K.check_float("phase", phase)
+    ph = check_float("phase", phase)
     if not 0.0 <= ph < 2.0 * math.pi:
         raise ValueError(f"phase={phase!r} is out of range: allowed 0 <= phase < 2*pi")
-    tol = K.check_float("tol", tol, positive=True)
-    max_period = K.check_int("max_period", max_period, 1)
+    tol = check_float("tol", tol, positive=True)
+    max_period = check_int("max_period", max_period, 1)
     if method == "attractor" and n < 2 * max_period:
         raise ValueError(f"periods={n} is out of range for method='attractor': allowed periods >= "
                          f"2*max_period = {2 * max_period}")
     X, V = np.meshgrid(xg, vg)
     x0 = np.ascontiguousarray(X.ravel())
     v0 = np.ascontiguousarray(V.ravel())
-    lp = K.lane_params(params, n=x0.size)
-    run = K.run_open(lp, x0, v0, transient=tr, periods=n, spp=spp, lyap=False, n_strobe=n,
+    lp = lane_params(params, n=x0.size)
+    run = run_open(lp, x0, v0, transient=tr, periods=n, spp=spp, lyap=False, n_strobe=n,
                      nsec=0, frac=0.0, anchor=ph, progress=progress, parallel=parallel,
                      desc="basins")
     sx, sv = run.sx, run.sv

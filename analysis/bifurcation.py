@@ -22,7 +22,9 @@ import numpy as np
 
 from dwo_env.params import FIELDS, OscillatorParams, check_params, check_step
 
-from . import _kernels as K
+from ._checks import check_d0, check_schedule, check_states, section_offset
+from ._drivers import run_open, warn_non_finite
+from ._results import lane_params
 from .lyapunov import warn_collapsed
 
 __all__ = ["bifurcation_diagram", "lyapunov_sweep", "BifurcationDiagram"]
@@ -111,22 +113,22 @@ def _sweep(params, name, values, x0, v0, transient_periods, periods, steps_per_p
                         f"(a string): allowed {FIELDS}")
     if name not in FIELDS:
         raise ValueError(f"name={name!r} is not an OscillatorParams field: allowed {FIELDS}")
-    tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
-    lp = K.lane_params(params, name=name, values=values)
+    tr, n, spp, R = check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    lp = lane_params(params, name=name, values=values)
     for val in np.unique(getattr(lp, name)):  # the RK4 step must resolve every lane's well
         Pv = params.replace(**{name: float(val)})
         check_step(Pv, Pv.period / spp, f"T/steps_per_period = T/{spp}")
     if np.ndim(x0) != 0 or np.ndim(v0) != 0:
         raise ValueError("x0 and v0 must be scalars: every value restarts from the same (x0, v0)")
-    xa, va, _ = K.check_states(x0, v0)
+    xa, va, _ = check_states(x0, v0)
     xa = np.full(lp.n, xa[0])
     va = np.full(lp.n, va[0])
-    nsec, frac = K.section_offset(phase, spp)
-    d0 = K.check_d0(d0, 1e-8)
-    run = K.run_open(lp, xa, va, transient=tr, periods=n, spp=spp, lyap=lyapunov, d0=d0, R=R,
+    nsec, frac = section_offset(phase, spp)
+    d0 = check_d0(d0, 1e-8)
+    run = run_open(lp, xa, va, transient=tr, periods=n, spp=spp, lyap=lyapunov, d0=d0, R=R,
                      n_strobe=n if strobe else 0, nsec=nsec, frac=frac, progress=progress,
                      parallel=parallel, desc=desc)
-    K.warn_non_finite(run.x + run.v, f"lanes of the {name} sweep")
+    warn_non_finite(run.x + run.v, f"lanes of the {name} sweep")
     if lyapunov:
         warn_collapsed(run.lam, desc)
     return lp, run

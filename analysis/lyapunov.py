@@ -64,7 +64,10 @@ import numpy as np
 from dwo_env.dynamics import modes
 from dwo_env.params import OscillatorParams, check_params, check_step
 
-from . import _kernels as K
+from ._checks import check_d0, check_float, check_schedule, check_states, directions
+from ._drivers import run_closed, run_open, warn_non_finite
+from ._results import lane_params, n_logs
+from ._tangent import tangent_run
 from .policies import ControlSettings, as_policy
 
 __all__ = [
@@ -160,7 +163,7 @@ def warn_collapsed(lam: np.ndarray, what: str = "max_lyapunov") -> None:
 def _validate(params, transient_periods, periods, steps_per_period, renorm_every, policy, d0,
               control_steps_per_period, u_max, task, task_options):
     check_params(params, "max_lyapunov")
-    tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    tr, n, spp, R = check_schedule(transient_periods, periods, steps_per_period, renorm_every)
     check_step(params, params.period / spp, f"T/steps_per_period = T/{spp}")
     pol = as_policy(policy)
     control = None
@@ -169,7 +172,7 @@ def _validate(params, transient_periods, periods, steps_per_period, renorm_every
         if spp % control.control_steps_per_period:
             raise ValueError(f"steps_per_period={spp} must be a multiple of control_steps_per_period="
                              f"{control.control_steps_per_period} (whole RK4 steps per control interval)")
-    d0 = K.check_d0(d0, DEFAULT_D0_OPEN if pol is None else DEFAULT_D0_CLOSED)
+    d0 = check_d0(d0, DEFAULT_D0_OPEN if pol is None else DEFAULT_D0_CLOSED)
     return tr, n, spp, R, pol, control, d0
 
 
@@ -224,19 +227,19 @@ def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: in
     tr, n, spp, R, pol, control, d0 = _validate(params, transient_periods, periods, steps_per_period,
                                                 renorm_every, policy, d0, control_steps_per_period,
                                                 u_max, task, task_options)
-    x0, v0, _ = K.check_states(x0s, v0s)
-    dc, ds = K.directions(x0.size, seed)
+    x0, v0, _ = check_states(x0s, v0s)
+    dc, ds = directions(x0.size, seed)
     if pol is None:
-        lp = K.lane_params(params, n=x0.size)
-        run = K.run_open(lp, x0, v0, transient=tr, periods=n, spp=spp, lyap=True, d0=d0, R=R,
+        lp = lane_params(params, n=x0.size)
+        run = run_open(lp, x0, v0, transient=tr, periods=n, spp=spp, lyap=True, d0=d0, R=R,
                          dirc=dc, dirs=ds, progress=progress, parallel=parallel,
                          desc="max_lyapunov")
     else:
-        run = K.run_closed(params, x0, v0, transient=tr, periods=n, spp=spp, policy=pol,
+        run = run_closed(params, x0, v0, transient=tr, periods=n, spp=spp, policy=pol,
                            control=control, lyap=True, d0=d0, R=R, dirc=dc, dirs=ds,
                            progress=progress, desc="max_lyapunov (closed loop)")
     lam = run.lam
-    K.warn_non_finite(run.x + run.v, "trajectories")
+    warn_non_finite(run.x + run.v, "trajectories")
     warn_collapsed(lam)
     t, hist = run.history()
     zeros = np.zeros(x0.size)
@@ -352,10 +355,10 @@ def lyapunov_spectrum(params: OscillatorParams, x0: float, v0: float, transient_
     """
     check_params(params, "lyapunov_spectrum")
     _require_smooth(params)
-    tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    tr, n, spp, R = check_schedule(transient_periods, periods, steps_per_period, renorm_every)
     check_step(params, params.period / spp, f"T/steps_per_period = T/{spp}")
-    x0 = K.check_float("x0", x0)
-    v0 = K.check_float("v0", v0)
+    x0 = check_float("x0", x0)
+    v0 = check_float("v0", v0)
     P = params.as_array()
     pm, qm = modes(P)
     h = params.period / spp
@@ -366,11 +369,11 @@ def lyapunov_spectrum(params: OscillatorParams, x0: float, v0: float, transient_
         Q = np.ascontiguousarray(Q)
     z = np.array([x0, v0])
     navg = n * spp
-    logs = np.zeros((K.n_logs(navg, R), 2))
+    logs = np.zeros((n_logs(navg, R), 2))
     div = np.zeros(1)
-    K.tangent_run(z, Q, P, pm, qm, h, 1.0, 0.0, 0, tr + n, spp, R, tr, (tr + n) * spp, logs, div)
+    tangent_run(z, Q, P, pm, qm, h, 1.0, 0.0, 0, tr + n, spp, R, tr, (tr + n) * spp, logs, div)
     if not np.all(np.isfinite(z)):
-        K.warn_non_finite(z, "trajectories")
+        warn_non_finite(z, "trajectories")
     t_avg = navg * h
     spectrum = logs.sum(axis=0) / t_avg
     out: list = [spectrum]

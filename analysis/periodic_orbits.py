@@ -48,7 +48,7 @@ from numba import njit
 from dwo_env import dynamics
 from dwo_env.params import OscillatorParams
 
-from ._kernels import _tan_step, rk4_stage_jacobians
+from ._tangent import rk4_stage_jacobians, tangent_step
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbits", "period_map", "period_map_jacobian",
            "orbit_linearization", "periodic_lqr", "refine_orbit"]
@@ -166,7 +166,7 @@ def period_map(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
 def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
     """RK4 of the state and its variational equations (p >= 1): fills J[i] = dS/dz (2x2).
 
-    The state step and the stage Jacobians are :func:`analysis._kernels.rk4_stage_jacobians`'s
+    The state step and the stage Jacobians are :func:`analysis._tangent.rk4_stage_jacobians`'s
     (the state exactly as :func:`dwo_env.dynamics._rk4`, u = 0), shared with the tangent-space
     Lyapunov kernel, so J is the exact derivative of the discrete map.
     """
@@ -185,8 +185,8 @@ def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
             se = sm * ch + cm * sh
             xn, vn, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v = rk4_stage_jacobians(
                 xi, vi, ci, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm)
-            a1, b1 = _tan_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
-            a2, b2 = _tan_step(a2, b2, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
+            a1, b1 = tangent_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
+            a2, b2 = tangent_step(a2, b2, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
             xi, vi, ci, si = xn, vn, ce, se
         x[i] = xi
         v[i] = vi

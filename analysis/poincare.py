@@ -19,7 +19,9 @@ import numpy as np
 
 from dwo_env.params import OscillatorParams
 
-from . import _kernels as K
+from ._checks import check_int, check_params, check_schedule, check_states, section_offset
+from ._drivers import run_closed, run_open, warn_non_finite
+from ._results import lane_params
 from .policies import ControlSettings, as_policy
 
 __all__ = ["poincare_section", "orbit", "Orbit", "PoincareSection"]
@@ -90,22 +92,22 @@ def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, p
         The pair ``x, v`` (ndarrays of shape ``(periods,)`` for a scalar initial condition,
         ``(periods, n)`` for arrays) with a ``plot()`` method.
     """
-    K.check_params(params)
-    tr, n, spp, _ = K.check_schedule(transient_periods, periods, steps_per_period)
-    xa, va, scalar = K.check_states(x0, v0)
-    nsec, frac = K.section_offset(phase, spp)
+    check_params(params)
+    tr, n, spp, _ = check_schedule(transient_periods, periods, steps_per_period)
+    xa, va, scalar = check_states(x0, v0)
+    nsec, frac = section_offset(phase, spp)
     pol = as_policy(policy)
     if pol is None:
-        lp = K.lane_params(params, n=xa.size)
-        run = K.run_open(lp, xa, va, transient=tr, periods=n, spp=spp, lyap=False, n_strobe=n,
+        lp = lane_params(params, n=xa.size)
+        run = run_open(lp, xa, va, transient=tr, periods=n, spp=spp, lyap=False, n_strobe=n,
                          nsec=nsec, frac=frac, progress=progress, parallel=parallel,
                          desc="poincare_section")
     else:
         control = ControlSettings.make(control_steps_per_period, u_max, task, task_options)
-        run = K.run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol,
+        run = run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol,
                            control=control, lyap=False, n_strobe=n, nsec=nsec, frac=frac,
                            progress=progress, desc="poincare_section (closed loop)")
-    K.warn_non_finite(run.x + run.v, "trajectories")
+    warn_non_finite(run.x + run.v, "trajectories")
     if scalar:
         return PoincareSection(run.sx[:, 0].copy(), run.sv[:, 0].copy())
     return PoincareSection(run.sx, run.sv)
@@ -160,20 +162,20 @@ def orbit(params: OscillatorParams, x0: float, v0: float, transient_periods: int
     trajectories at the control instants (``every = steps_per_period/control_steps_per_period``)
     to compare with the env. Parameters as :func:`poincare_section`.
     """
-    K.check_params(params)
-    tr, n, spp, _ = K.check_schedule(transient_periods, periods, steps_per_period)
-    every = K.check_int("every", every, 1)
+    check_params(params)
+    tr, n, spp, _ = check_schedule(transient_periods, periods, steps_per_period)
+    every = check_int("every", every, 1)
     if np.ndim(x0) != 0 or np.ndim(v0) != 0:
         raise ValueError("x0 and v0 must be scalars (one orbit)")
-    xa, va, _ = K.check_states(x0, v0)
+    xa, va, _ = check_states(x0, v0)
     pol = as_policy(policy)
     m = control_steps_per_period
     control = ControlSettings.make(m, u_max, task, task_options)
     if pol is None and spp % control.control_steps_per_period:
         control = dataclasses.replace(control, control_steps_per_period=1)
-    run = K.run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol, control=control,
+    run = run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol, control=control,
                        lyap=False, record=True, desc="orbit")
-    K.warn_non_finite(run.x + run.v, "trajectories")
+    warn_non_finite(run.x + run.v, "trajectories")
     h = float(run.h[0])
     idx = np.arange(0, n * spp + 1, every)
     t = (tr * spp + idx) * h

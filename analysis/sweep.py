@@ -9,7 +9,7 @@ The map engine lives here; the store in :mod:`analysis.map_store`, the plots in
 :mod:`analysis.map_plot`, the task runner in :mod:`analysis.runner` (``load_map``, ``params_of``
 and ``plot_map`` are re-exported here).
 
-Every grid point is one lane of the diagnostics' numba kernels (:mod:`analysis._kernels`): the
+Every grid point is one lane of the diagnostics' numba kernels (:mod:`analysis._lanes`): the
 point's parameters are per-lane constants, every point restarts from the same initial condition
 ``(x0, v0)`` at t0 = 0 (the paper's convention, as :func:`analysis.bifurcation.lyapunov_sweep`),
 and one pass integrates the reference and its companion (Benettin/Wolf lambda_1) and records
@@ -108,7 +108,9 @@ import numpy as np
 from dwo_env.dynamics import power_mode
 from dwo_env.params import FIELDS, OscillatorParams
 
-from . import _kernels as K
+from ._checks import check_d0, check_float, check_int, check_params, check_schedule
+from ._drivers import run_closed, run_open
+from ._results import LaneParams
 from .map_plot import plot_map
 from .map_store import (STORE_VERSION, BlockGrid, MapStore, StoreDamageError, build_dataset, canon,
                         load_map, params_of)
@@ -265,7 +267,7 @@ class MapSpec:
             cols["gamma"] = cols["q"].copy()
         return cols
 
-    def lanes(self, lo: int, hi: int) -> K.LaneParams:
+    def lanes(self, lo: int, hi: int) -> LaneParams:
         cols = self.columns(lo, hi)
         # Modes from the whole map, not the block: a point's arithmetic is then the same in any
         # block (pow path as soon as the exponent varies anywhere on the map).
@@ -300,7 +302,7 @@ class MapSpec:
 
 
 @dataclasses.dataclass
-class _Lanes(K.LaneParams):
+class _Lanes(LaneParams):
     """LaneParams whose own-phase flag is set by the map (omega an axis), not by the block."""
 
     own: bool = False
@@ -345,7 +347,7 @@ def compute_block(spec: MapSpec, b: int, parallel: bool = False) -> dict:
         x0 = np.full(n, spec.x0)
         v0 = np.full(n, spec.v0)
         if spec.policy is None:
-            run = K.run_open(spec.lanes(lo, hi), x0, v0, transient=spec.transient,
+            run = run_open(spec.lanes(lo, hi), x0, v0, transient=spec.transient,
                              periods=spec.periods, spp=spec.spp, lyap=lyap, d0=spec.d0, R=spec.R,
                              n_strobe=spec.periods if strobe else 0, progress=False,
                              parallel=bool(parallel))
@@ -398,7 +400,7 @@ def _closed_block(spec: MapSpec, lo: int, hi: int, lyap: bool, strobe: bool):
     xmin, xmax, urms, xf = (np.full(n, np.nan) for _ in range(4))
     for i in range(n):
         P = OscillatorParams(**{f: cols[f][i] for f in FIELDS})
-        r = K.run_closed(P, np.array([spec.x0]), np.array([spec.v0]), transient=spec.transient,
+        r = run_closed(P, np.array([spec.x0]), np.array([spec.v0]), transient=spec.transient,
                          periods=spec.periods, spp=spec.spp, policy=pol, control=spec.control,
                          lyap=True, d0=spec.d0, R=spec.R, n_strobe=spec.periods if strobe else 0,
                          progress=False)
@@ -462,23 +464,23 @@ def _check_measures(measures, closed: bool) -> tuple:
 def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, steps_per_period,
                d0, renorm_every, block_size, gamma_equals_q, zero_one_n_c, zero_one_seed,
                zero_one_tol, policy, control, policy_key=None, store=None) -> MapSpec:
-    K.check_params(params)
+    check_params(params)
     gamma_equals_q = bool(gamma_equals_q)
     dims, values = _check_axes(params, axes, gamma_equals_q)
     closed = policy is not None
     measures = _check_measures(measures, closed)
-    tr, n, spp, R = K.check_schedule(transient_periods, periods, steps_per_period, renorm_every)
+    tr, n, spp, R = check_schedule(transient_periods, periods, steps_per_period, renorm_every)
     if "zero_one" in measures and n < 50:
         raise ValueError(f"periods={n}: the measure 'zero_one' needs periods >= 50 stroboscopic "
                          "samples (better >= 300)")
-    x0 = K.check_float("x0", x0)
-    v0 = K.check_float("v0", v0)
+    x0 = check_float("x0", x0)
+    v0 = check_float("v0", v0)
     from .lyapunov import DEFAULT_D0_CLOSED, DEFAULT_D0_OPEN
 
-    d0 = K.check_d0(d0, DEFAULT_D0_CLOSED if closed else DEFAULT_D0_OPEN)
-    bs = K.check_int("block_size", DEFAULT_BLOCK_SIZE if block_size is None else block_size, 1)
-    n_c = K.check_int("zero_one_n_c", zero_one_n_c, 1)
-    tol = K.check_float("zero_one_tol", zero_one_tol)
+    d0 = check_d0(d0, DEFAULT_D0_CLOSED if closed else DEFAULT_D0_OPEN)
+    bs = check_int("block_size", DEFAULT_BLOCK_SIZE if block_size is None else block_size, 1)
+    n_c = check_int("zero_one_n_c", zero_one_n_c, 1)
+    tol = check_float("zero_one_tol", zero_one_tol)
     ctl = None
     pid = None
     if closed:
@@ -597,7 +599,7 @@ def chaos_map(params: OscillatorParams, axes: Mapping, measures=DEFAULT_MEASURES
                       zero_one_seed=zero_one_seed, zero_one_tol=zero_one_tol, policy=policy,
                       control=control, policy_key=policy_key, store=store)
     if max_blocks is not None:
-        max_blocks = K.check_int("max_blocks", max_blocks, 0)
+        max_blocks = check_int("max_blocks", max_blocks, 0)
     cl, owned = connect(client)
     try:
         return _run_map(spec, cl, store, overwrite, max_blocks, parallel, progress, on_block, retries)

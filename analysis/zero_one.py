@@ -40,7 +40,7 @@ from numba import njit, prange
 
 from dwo_env.params import OscillatorParams
 
-from . import _kernels as K
+from ._checks import check_float, check_int
 from .poincare import poincare_section
 
 __all__ = ["zero_one_test", "zero_one_batch", "zero_one_section"]
@@ -91,11 +91,11 @@ def _msd_kernel(parallel: bool):
 def _check_settings(N, n_c, n_cut, c_range):
     if N < 50:
         raise ValueError(f"the series has {N} samples: the 0-1 test needs N >= 50 (better >= 1000)")
-    n_c = K.check_int("n_c", n_c, 1)
-    n_cut = N // 10 if n_cut is None else K.check_int("n_cut", n_cut, 3)
+    n_c = check_int("n_c", n_c, 1)
+    n_cut = N // 10 if n_cut is None else check_int("n_cut", n_cut, 3)
     if n_cut >= N // 2:
         raise ValueError(f"n_cut={n_cut} is out of range: allowed 3 <= n_cut < N/2 = {N // 2}")
-    lo, hi = (K.check_float("c_range", c) for c in c_range)
+    lo, hi = (check_float("c_range", c) for c in c_range)
     if not 0.0 < lo < hi < math.pi:
         raise ValueError(f"c_range={c_range!r} is out of range: allowed 0 < low < high < pi")
     return n_c, n_cut, lo, hi

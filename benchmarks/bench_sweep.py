@@ -11,7 +11,7 @@ excluded). On a shared machine the other jobs' load comes and goes within second
 call (big call and local alike), while Dask hands blocks to whichever worker is free; expect
 ratios to scatter by +-0.1 or more unless the machine is quiet.
 
-1. baseline "one big call": ``analysis._kernels.run_open`` on all 10,000 lanes at once
+1. baseline "one big call": ``analysis._drivers.run_open`` on all 10,000 lanes at once
    (numba-parallel), what ``lyapunov_sweep`` / ``max_lyapunov_batch`` do for their lanes;
    with the default measures also the stroboscopic record and one batched 0-1 test call;
 2. ``chaos_map`` local backend (blocks of 512 points, numba-parallel inside each block);
@@ -36,7 +36,7 @@ import numpy as np
 
 from dwo_env import OscillatorParams
 
-from analysis import _kernels as K
+from analysis._drivers import run_open
 from analysis.sweep import DEFAULT_MEASURES, MapSpec, chaos_map
 from analysis.zero_one import zero_one_batch
 
@@ -57,7 +57,7 @@ def big_call(axes, measures):
     n = spec.n_points
     lp = spec.lanes(0, n)
     strobe = "zero_one" in measures
-    run = K.run_open(lp, np.full(n, 0.45), np.full(n, 0.1), transient=TR, periods=PER, spp=SPP,
+    run = run_open(lp, np.full(n, 0.45), np.full(n, 0.1), transient=TR, periods=PER, spp=SPP,
                      lyap=True, n_strobe=PER if strobe else 0, progress=False, parallel=True)
     lam = run.lam
     if strobe:

@@ -1,0 +1,116 @@
+"""Argument checks of the chaos diagnostics (private): the public functions (lyapunov.py,
+poincare.py, bifurcation.py, basins.py, zero_one.py, sweep.py) validate their arguments with these
+helpers before they run a driver of :mod:`analysis._drivers`. Each raises ``ValueError`` naming the
+argument and its allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dwo_env.params import OscillatorParams
+
+#: Default direction (both components) of the initial perturbation and of a collapsed companion's
+#: restart: (1, 1)/sqrt(2).
+DEFAULT_DIR = math.sqrt(0.5)
+
+
+def check_params(params) -> OscillatorParams:
+    if not isinstance(params, OscillatorParams):
+        raise ValueError(f"params must be an OscillatorParams, got {type(params).__name__}")
+    return params
+
+
+def check_int(name: str, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (float, np.floating)) and float(value).is_integer():
+            value = int(value)
+        else:
+            raise ValueError(f"{name}={value!r} must be an integer >= {minimum}")
+    value = int(value)
+    if value < minimum:
+        raise ValueError(f"{name}={value!r} is out of range: allowed {name} >= {minimum}")
+    return value
+
+
+def check_float(name: str, value, *, positive: bool = False) -> float:
+    try:
+        val = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r} must be a real number") from None
+    if not math.isfinite(val):
+        raise ValueError(f"{name}={value!r} must be finite")
+    if positive and not val > 0:
+        raise ValueError(f"{name}={value!r} is out of range: allowed {name} > 0")
+    return val
+
+
+def check_states(x0, v0) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``(x0s, v0s, scalar)``: 1-D float64 copies, broadcast together, finite."""
+    scalar = np.ndim(x0) == 0 and np.ndim(v0) == 0
+    try:
+        xa = np.atleast_1d(np.asarray(x0, dtype=np.float64))
+        va = np.atleast_1d(np.asarray(v0, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise ValueError(f"x0, v0 must be real numbers or 1-D arrays, got {x0!r}, {v0!r}") from None
+    if xa.ndim != 1 or va.ndim != 1:
+        raise ValueError(f"x0 and v0 must be scalars or 1-D arrays, got shapes {xa.shape}, {va.shape}")
+    try:
+        xa, va = np.broadcast_arrays(xa, va)
+    except ValueError:
+        raise ValueError(f"x0 (shape {xa.shape}) and v0 (shape {va.shape}) do not broadcast") from None
+    if xa.size == 0:
+        raise ValueError("x0 and v0 are empty: give at least one initial condition")
+    for name, a in (("x0", xa), ("v0", va)):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite, got {a[~np.isfinite(a)][:3]}")
+    return np.ascontiguousarray(xa, dtype=np.float64).copy(), \
+        np.ascontiguousarray(va, dtype=np.float64).copy(), scalar
+
+
+def check_schedule(transient_periods, periods, steps_per_period, renorm_every=None):
+    """Validated ``(transient, periods, spp, R)``; ``R`` defaults to one forcing period."""
+    tr = check_int("transient_periods", transient_periods, 0)
+    n = check_int("periods", periods, 1)
+    spp = check_int("steps_per_period", steps_per_period, 4)
+    R = spp if renorm_every is None else check_int("renorm_every", renorm_every, 1)
+    return tr, n, spp, R
+
+
+def check_d0(d0, default: float) -> float:
+    if d0 is None:
+        return default
+    d0 = check_float("d0", d0, positive=True)
+    if d0 >= 1e-2:
+        raise ValueError(f"d0={d0!r} is out of range: allowed 0 < d0 < 1e-2 (the perturbation must "
+                         "stay small against the attractor)")
+    return d0
+
+
+def section_offset(phase, spp: int) -> tuple[int, float]:
+    """``(nsec, frac)``: the section ``t = phase/omega + kT`` lies ``nsec + frac`` steps into a period."""
+    phase = check_float("phase", phase)
+    if not 0.0 <= phase < 2.0 * math.pi:
+        raise ValueError(f"phase={phase!r} is out of range: allowed 0 <= phase < 2*pi (radians of "
+                         "the forcing, omega*t mod 2*pi)")
+    pos = phase / (2.0 * math.pi) * spp
+    nsec = int(math.floor(pos))
+    frac = pos - nsec
+    if frac < 1e-9:
+        frac = 0.0
+    elif frac > 1.0 - 1e-9:
+        nsec, frac = nsec + 1, 0.0
+    if nsec >= spp:
+        nsec = spp - 1
+        frac = 1.0
+    return nsec, frac
+
+
+def directions(n: int, seed) -> tuple[np.ndarray, np.ndarray]:
+    """Unit initial perturbation directions: (1, 1)/sqrt(2) for seed None, else random angles."""
+    if seed is None:
+        return np.full(n, DEFAULT_DIR), np.full(n, DEFAULT_DIR)
+    th = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi, n)
+    return np.cos(th), np.sin(th)
