@@ -60,6 +60,7 @@ __all__ = [
     "closed_loop_kernel",
     "entry_point",
     "observe",
+    "write_observations",
     "energy",
     "reset_rows",
 ]
@@ -433,6 +434,15 @@ def observe(physics, task, state, obs, per_row):
         _observation_row(obs, i, tr.task, state.x[i], state.v[i], state.c[i], state.s[i],
                          state.buf_x[j, i], state.buf_v[j, i], state.target[i], tr.x_bound,
                          tr.v_bound)
+
+
+@njit(cache=True)
+def write_observations(task, x, v, c, s, x_delayed, v_delayed, target, x_bound, v_bound, obs):
+    """Fill observation rows from arrays (the closed-loop diagnostics' start), with
+    :func:`_observation_row` like the step kernel; ``task`` is the TASKS code."""
+    for i in range(x.shape[0]):
+        _observation_row(obs, i, task, x[i], v[i], c[i], s[i], x_delayed[i], v_delayed[i],
+                         target[i], x_bound, v_bound)
 
 
 @njit(cache=True)
