@@ -81,6 +81,7 @@ TASK_DTYPE = np.dtype([
     ("substeps", "i8"),             # RK4 steps per control step
     ("dt", "f8"),                   # control interval substeps*h
     ("command_steps", "i8"),        # jump: control steps between command flips
+    ("max_steps", "i8"),            # truncation after this many control steps
     ("x_scale", "f8"),              # suppress: length scale of the reward (x_max or 1)
     ("well_bottom", "f8"),          # jump: |x| of the well bottom (or 1)
     ("effort_weight", "f8"),
@@ -152,6 +153,9 @@ STEP_DTYPE = np.dtype([
     ("v", "f8"),
     ("t", "f8"),           # time after the step, t0 + k*dt
     ("well", "i8"),        # sgn(x) after the step
+    ("in_well", "?"),      # H < 0 (below the barrier top)
+    ("terminated", "?"),   # status != 0
+    ("truncated", "?"),    # k >= max_steps
 ])
 
 
@@ -199,6 +203,7 @@ def set_task_row(rec: np.ndarray, i, settings, *, terminate: bool = True) -> Non
     vals = {
         "task": TASKS[st.task], "terminate": 1 if terminate else 0, "u_max": st.u_max, "h": st.h,
         "substeps": st.substeps, "dt": st.dt, "command_steps": st.command_steps,
+        "max_steps": st.max_steps,
         "x_scale": st.x_scale, "well_bottom": st.x_b, "effort_weight": st.effort,
         "hold_effort_weight": st.hold_effort, "guide_weight": st.guide_weight,
         "x_bound": st.x_bound, "v_bound": st.v_bound,
@@ -286,7 +291,7 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             if not math.isfinite(actions[i]):
                 bad += 1
         if bad:
-            return bad
+            return bad, 0
         u = np.empty(n_rows)
         x_prev = x.copy()
         v_prev = v.copy()
@@ -325,6 +330,7 @@ def _make_closed_loop(p_mode, q_mode, per_row):
                             ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
         # 3. ring buffer, reward, cost, status, observation
         m = state.buf_x.shape[0]
+        n_done = 0
         for i in range(n_rows):
             r = i if per_row else 0
             ph = physics[r]
@@ -366,9 +372,14 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             row.target = tg_new
             row.t = state.t0[i] + (k + 1) * tk.dt
             row.well = (xn > 0.0) - (xn < 0.0)
+            row.in_well = H < 0.0
+            row.terminated = status != 0
+            row.truncated = k + 1 >= tk.max_steps
+            if row.terminated or row.truncated:
+                n_done += 1
             _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
                              tr.x_bound, tr.v_bound)
-        return 0
+        return 0, n_done
     return closed_loop_step
 
 
@@ -385,8 +396,9 @@ def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False):
     Arguments, all in place: ``actions`` (N,) float64 normalized actions (finite; clipped
     here), ``physics`` :data:`PHYSICS_DTYPE`, ``task`` :data:`TASK_DTYPE`, ``state`` the
     :class:`BatchState`'s kernel handle (:func:`state_handle`; advanced), ``rows`` (N,)
-    :data:`STEP_DTYPE` and ``obs`` (N, obs_dim) float32 (filled). Returns the number of
-    non-finite actions: when it is not 0 nothing was changed (the envs raise).
+    :data:`STEP_DTYPE` and ``obs`` (N, obs_dim) float32 (filled). Returns ``(n_bad, n_done)``:
+    the number of non-finite actions (when it is not 0 nothing was changed; the envs raise)
+    and of rows that terminated or were truncated.
 
     Mode pairs outside :data:`dwo_env.dynamics.SPECIALISED_MODES` (and every ``per_row``
     kernel) share one generic kernel that reads the modes from ``physics`` at run time.

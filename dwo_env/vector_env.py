@@ -83,6 +83,7 @@ class DoubleWellVectorEnv(VectorEnv):
         n_rows = N if rows_differ else 1
         self._physics = core.physics_record(st.params, n_rows)
         self._task = core.task_record(st, n_rows)
+        self._task["max_steps"] = self.max_steps
         self._state = core.new_state(N, st.control_steps_per_period)
         self._state_handle = core.state_handle(self._state)
         self._pobs = np.tile(st.param_obs(st.params), (N, 1)) if st.observe_params else None
@@ -95,6 +96,9 @@ class DoubleWellVectorEnv(VectorEnv):
             self._physics["p_mode"][0], self._physics["q_mode"][0], per_row=rows_differ)
         self._rngs: list[np.random.Generator] | None = None
         self._prev_done = np.zeros(N, dtype=bool)
+        self._no_done = np.zeros(N, dtype=bool)
+        self._no_done.flags.writeable = False
+        self._n_prev_done = 0
         self._all = np.ones(N, dtype=bool)
         self._started = False
 
@@ -150,7 +154,8 @@ class DoubleWellVectorEnv(VectorEnv):
         core.observe(self._physics, self._task, self._state_handle, obs, self._randomized)
         return self._with_params(obs)
 
-    def _infos(self, u, sat, H, target, status=None, t=None, x=None, v=None, well=None) -> dict[str, Any]:
+    def _infos(self, u, sat, H, target, status=None, t=None, x=None, v=None, well=None,
+               in_well=None) -> dict[str, Any]:
         state = self._state
         if t is None:
             t = state.t0 + state.k * self.dt
@@ -159,7 +164,8 @@ class DoubleWellVectorEnv(VectorEnv):
         if well is None:
             well = np.sign(x).astype(np.int64)
         infos = {"t": t, "x": x, "v": v, "u": u,
-                 "saturated": sat, "energy": H, "well": well, "in_well": H < 0.0}
+                 "saturated": sat, "energy": H, "well": well,
+                 "in_well": H < 0.0 if in_well is None else in_well}
         if self.task == "jump":
             infos["target_well"] = target.astype(np.int64)
         infos.update({key: val.copy() for key, val in self._melnikov.items()} if self._randomized
@@ -188,7 +194,8 @@ class DoubleWellVectorEnv(VectorEnv):
             self._seed(seed)
         idx = np.arange(self.num_envs)
         self._reset_envs(idx, options)
-        self._prev_done[:] = False
+        self._prev_done = self._no_done
+        self._n_prev_done = 0
         self._started = True
         N = self.num_envs
         infos = self._infos(np.zeros(N), np.zeros(N, bool), self._energy(), self._targets_now())
@@ -200,20 +207,23 @@ class DoubleWellVectorEnv(VectorEnv):
         N = self.num_envs
         acts = check_actions(actions, N)
         rows, obs = core.new_output(N, self.task)
-        if self._step_kernel(acts.reshape(N), self._physics, self._task, self._state_handle, rows, obs):
+        n_bad, n_done = self._step_kernel(acts.reshape(N), self._physics, self._task,
+                                          self._state_handle, rows, obs)
+        if n_bad:
             raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
         # the results are field views of this step's own rows array (not copied: nothing else
         # writes to it)
         r, H, cost, u, sat, status, target, t = (rows[name] for name in (
             "reward", "energy", "cost", "u", "saturated", "status", "target", "t"))
         obs = self._with_params(obs)
-        terminated = status != 0
-        truncated = self._state.k >= self.max_steps
-        infos = self._infos(u, sat, H, target, status, t, rows["x"], rows["v"], rows["well"])
+        terminated = rows["terminated"]
+        truncated = rows["truncated"]
+        infos = self._infos(u, sat, H, target, status if n_done else None, t, rows["x"], rows["v"],
+                            rows["well"], rows["in_well"])
         infos["cost"] = cost
         infos["_cost"] = self._all
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            if self._prev_done.any():
+            if self._n_prev_done:
                 idx = np.flatnonzero(self._prev_done)
                 self._reset_envs(idx)
                 r[idx] = 0.0
@@ -221,7 +231,12 @@ class DoubleWellVectorEnv(VectorEnv):
                 truncated[idx] = False
                 obs[idx] = self._obs_all()[idx]
                 self._patch_infos(infos, idx)
-            self._prev_done = terminated | truncated
+                done = terminated | truncated
+                self._prev_done, self._n_prev_done = done, int(done.sum())
+            elif n_done:  # n_done counts this step's ends (no row was reset in it)
+                self._prev_done, self._n_prev_done = terminated | truncated, n_done
+            else:
+                self._prev_done, self._n_prev_done = self._no_done, 0
         else:
             done = terminated | truncated
             if done.any():
