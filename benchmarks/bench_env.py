@@ -173,6 +173,82 @@ def bare_lanes(x, v, mu, n, h, alpha, delta, gamma, omega):
             v[i] = vi
 
 
+# The same two kernels compiled without fastmath (IEEE arithmetic, the project's own rule: no
+# FMA contraction or reassociation, so results are bitwise reproducible and NaN checks hold).
+# Informative rows: they separate what fastmath buys from what the project's code costs.
+_bare_rk4_ieee = njit(cache=True, inline="always")(_bare_rk4.py_func)
+
+
+@njit(cache=True)
+def bare_env_steps_ieee(x, v, u, t0, h, substeps, alpha, delta, gamma, mu, omega):
+    """:func:`bare_env_steps` in IEEE arithmetic (no fastmath)."""
+    n_steps, N = u.shape
+    for k in range(n_steps):
+        for j in range(substeps):
+            t = t0 + (k * substeps + j) * h
+            c1 = mu * math.cos(omega * t)
+            c2 = mu * math.cos(omega * (t + 0.5 * h))
+            c4 = mu * math.cos(omega * (t + h))
+            for i in range(N):
+                ui = u[k, i]
+                xi, vi = _bare_rk4_ieee(x[i], v[i], c1 + ui, c2 + ui, c4 + ui, h, alpha, delta, gamma)
+                x[i] = xi
+                v[i] = vi
+
+
+@njit(cache=True)
+def bare_lanes_ieee(x, v, mu, n, h, alpha, delta, gamma, omega):
+    """:func:`bare_lanes` in IEEE arithmetic (no fastmath)."""
+    N = x.shape[0]
+    for k in range(n):
+        t = k * h
+        c1 = math.cos(omega * t)
+        c2 = math.cos(omega * (t + 0.5 * h))
+        c4 = math.cos(omega * (t + h))
+        for i in range(N):
+            m = mu[i]
+            xi, vi = _bare_rk4_ieee(x[i], v[i], m * c1, m * c2, m * c4, h, alpha, delta, gamma)
+            x[i] = xi
+            v[i] = vi
+
+
+def paired_env_vs_bare(st, N, n_steps, repeats):
+    """Env-steps/s of the native vector env and of the bare kernels (fastmath and IEEE) at
+    ``N``, measured interleaved (env, bare, bare IEEE, env, ...): the shared cores' load
+    changes hit all alike. Returns medians ``(native, bare, bare_ieee)``."""
+    from dwo_env.vector_env import DoubleWellVectorEnv
+
+    envs = DoubleWellVectorEnv(N)
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, size=(n_steps, N, 1)).astype(np.float32)
+    P = st.params
+    x0, v0 = rng.uniform(-1, 1, N), rng.uniform(-1, 1, N)
+    u = st.u_max * acts[:, :, 0].astype(np.float64)
+    x, v = x0.copy(), v0.copy()
+
+    def env_run():
+        for a in acts:
+            envs.step(a)
+
+    def bare_run(kernel):
+        x[:] = x0
+        v[:] = v0
+        kernel(x, v, u, 0.0, st.h, st.substeps, P.alpha, P.delta, P.gamma, P.mu, P.omega)
+
+    env_run()
+    bare_run(bare_env_steps)
+    bare_run(bare_env_steps_ieee)
+    te, tb, ti = [], [], []
+    for _ in range(repeats):
+        te.append(_median_time(env_run, 1))
+        tb.append(_median_time(lambda: bare_run(bare_env_steps), 1))
+        ti.append(_median_time(lambda: bare_run(bare_env_steps_ieee), 1))
+    envs.close()
+    w = N * n_steps
+    return w / float(np.median(te)), w / float(np.median(tb)), w / float(np.median(ti))
+
+
 def _check_bare(st):
     """The bare kernel must integrate what the project's kernel integrates (to rounding)."""
     from dwo_env import dynamics as d
@@ -203,8 +279,9 @@ def _check_bare(st):
         assert abs(xr[0] - xl[i]) < 1e-9 and abs(vr[0] - vl[i]) < 1e-9, (i, xr[0] - xl[i], vr[0] - vl[i])
 
 
-def bare_steps_per_s(st, N, n_steps, repeats):
+def bare_steps_per_s(st, N, n_steps, repeats, kernel=None):
     """Env-steps/s of the bare kernel (all ``n_steps`` env steps in one call)."""
+    kernel = bare_env_steps if kernel is None else kernel
     P = st.params
     rng = np.random.default_rng(0)
     x0, v0 = rng.uniform(-1, 1, N), rng.uniform(-1, 1, N)
@@ -214,7 +291,7 @@ def bare_steps_per_s(st, N, n_steps, repeats):
     def run():
         x[:] = x0
         v[:] = v0
-        bare_env_steps(x, v, u, 0.0, st.h, st.substeps, P.alpha, P.delta, P.gamma, P.mu, P.omega)
+        kernel(x, v, u, 0.0, st.h, st.substeps, P.alpha, P.delta, P.gamma, P.mu, P.omega)
 
     run()
     return N * n_steps / _median_time(run, repeats)
@@ -242,18 +319,25 @@ def fig5_vs_bare(transient, periods, repeats):
     def sweep():
         fig5.compute(transient=transient, periods=periods, progress=False)
 
+    def bare_ieee():
+        x[:] = fig5.X0
+        v[:] = fig5.V0
+        bare_lanes_ieee(x, v, mu2, n, P.period / spp, P.alpha, P.delta, P.gamma, P.omega)
+
     threads = get_num_threads()
     set_num_threads(1)  # serial, as the bare kernel (the sweep would use prange otherwise)
     try:
         sweep()
         bare()
-        ts, tb = [], []
+        bare_ieee()
+        ts, tb, ti = [], [], []
         for _ in range(repeats):  # interleaved: load changes on the shared cores hit both alike
             ts.append(_median_time(sweep, 1))
             tb.append(_median_time(bare, 1))
+            ti.append(_median_time(bare_ieee, 1))
     finally:
         set_num_threads(threads)
-    return float(np.median(ts)), float(np.median(tb)), mu2.size * n
+    return float(np.median(ts)), float(np.median(tb)), mu2.size * n, float(np.median(ti))
 
 
 def main(argv=None):
@@ -287,8 +371,11 @@ def main(argv=None):
     r_bare = ns_bare = None
     for N in (16, 256, 4096):
         n = max(20, (400000 // N) // q)
-        native = vector_steps_per_s(lambda N: DoubleWellVectorEnv(N), N, n, R)
-        bare = bare_steps_per_s(st, N, n, R)
+        if N == 4096:
+            native, bare, bare_ieee = paired_env_vs_bare(st, N, n, R)
+        else:
+            native = vector_steps_per_s(lambda N: DoubleWellVectorEnv(N), N, n, R)
+            bare = bare_steps_per_s(st, N, n, R)
         own = project_kernel_steps_per_s(st, N, n, R)
         if N <= 256:
             ns = max(5, (20000 // N) // q)
@@ -318,6 +405,8 @@ def main(argv=None):
                      f"{native / own:.2f}; bare / project {bare / own:.2f}"))
         if N == 4096:
             r_bare, ns_bare = native / bare, ns_step
+            rows.append(("", "", "", "bare kernel, IEEE (no fastmath)", f"{bare_ieee:.3g}",
+                         f"{native / bare_ieee:.2f} (info)"))
         if N == 256:
             # domain randomization: per-env parameter rows (per-row RK4 kernel, generic powers)
             rnd = vector_steps_per_s(lambda N: DoubleWellVectorEnv(
@@ -325,12 +414,14 @@ def main(argv=None):
             rows.append((f"vector N={N} (steps/s)", "randomized", f"{rnd:.3g}", "native, fixed params",
                          f"{native:.3g}", f"{rnd / native:.2f}x"))
     tr5, per5 = (3, 12) if args.quick else (30, 150)
-    t_f5, t_f5_bare, steps_f5 = fig5_vs_bare(tr5, per5, max(3, R // 2))
+    t_f5, t_f5_bare, steps_f5, t_f5_ieee = fig5_vs_bare(tr5, per5, max(3, R // 2))
     r_f5 = t_f5 / t_f5_bare
     rows.append((f"Fig. 5 sweep, 201 mu x {tr5}+{per5} periods (s)", "fig5.compute, 1 thread", f"{t_f5:.3f}",
                  "bare RK4 kernel, same steps", f"{t_f5_bare:.3f}", f"{r_f5:.2f}x time (target <= 1.1)"))
     rows.append(("", f"{t_f5 / steps_f5 * 1e9:.2f} ns/RK4 step", "", f"{steps_f5:.3g} RK4 steps",
                  f"{t_f5_bare / steps_f5 * 1e9:.2f} ns/step", ""))
+    rows.append(("", "", "", "bare kernel, IEEE (no fastmath)", f"{t_f5_ieee:.3f}",
+                 f"{t_f5 / t_f5_ieee:.2f}x time (info)"))
     widths = [max(len(r[i]) for r in rows) for i in range(6)]
     head = ("measure", "ours", "value", "baseline", "value", "ratio")
     widths = [max(w, len(h)) for w, h in zip(widths, head)]
