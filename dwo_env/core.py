@@ -43,8 +43,8 @@ import numpy as np
 from numba import njit, types
 from numba.experimental import structref
 
-from .dynamics import _batch_loop, _rk4
-from .tasks import OBS_DIM, TASKS, _energy_checked, reward_cost_status
+from .dynamics import _batch_loop, _batch_loop_shared_phase, _rk4
+from .tasks import OBS_DIM, TASKS, _energy, _energy_checked, reward_cost_status
 
 __all__ = [
     "PHYSICS_DTYPE",
@@ -322,13 +322,41 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             w = ph.omega
             ch = math.cos(0.5 * w * h)
             sh = math.sin(0.5 * w * h)
-            if p_mode < 0:  # modes read at run time (generic kernel)
+            # rows in lockstep (one forcing phase: reset together, never since) share the
+            # phase rotation, bitwise the same as rotating each row's copy
+            c0 = c[0]
+            s0 = s[0]
+            shared = p_mode >= 0
+            for i in range(n_rows):
+                if c[i] != c0 or s[i] != s0:
+                    shared = False
+                    break
+            if shared:
+                c1, s1 = _batch_loop_shared_phase(x, v, u, c0, s0, h, substeps, ch, sh,
+                                                  ph.alpha, ph.p, ph.q - 1.0, ph.delta,
+                                                  ph.gamma, ph.mu, p_mode, q_mode)
+                for i in range(n_rows):
+                    c[i] = c1
+                    s[i] = s1
+            elif p_mode < 0:  # modes read at run time (generic kernel)
                 _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
                             ph.delta, ph.gamma, ph.mu, ph.p_mode, ph.q_mode, 0, n_rows)
             else:
                 _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
                             ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
-        # 3. ring buffer, reward, cost, status, observation
+        # 3. the energies, in a pass of their own: with the modes compiled in it vectorises
+        # (sqrt and the division by q are the costliest operations of the task part)
+        H_raw = np.empty(n_rows)
+        if per_row or p_mode < 0:
+            for i in range(n_rows):
+                ph = physics[i if per_row else 0]
+                H_raw[i] = _energy(x[i], v[i], ph.delta, ph.gamma, ph.q, ph.q_mode)
+        else:
+            ph = physics[0]
+            delta, gamma, q = ph.delta, ph.gamma, ph.q
+            for i in range(n_rows):
+                H_raw[i] = _energy(x[i], v[i], delta, gamma, q, q_mode)
+        # 4. ring buffer, reward, cost, status, observation
         m = state.buf_x.shape[0]
         n_done = 0
         for i in range(n_rows):
@@ -355,7 +383,7 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             state.since_flip[i] = since
             state.target[i] = tg_new
             xn, vn, H, rew, cost, status = reward_cost_status(
-                tr, x_prev[i], v_prev[i], x[i], v[i], x_delayed, v_delayed, tg, tg_new,
+                tr, x_prev[i], v_prev[i], x[i], v[i], H_raw[i], x_delayed, v_delayed, tg, tg_new,
                 min(max(actions[i], -1.0), 1.0), ph.delta, ph.gamma, ph.q, qm)
             x[i] = xn
             v[i] = vn

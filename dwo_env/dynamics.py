@@ -170,6 +170,29 @@ def _batch_loop(x, v, c, s, u, h, n, ch, sh, alpha, p, qe, delta, gamma, mu, pm,
             s[i] = si
 
 
+@njit(cache=True, inline="always")
+def _rotate(c, s, ch, sh):
+    """The phase one RK4 step on: the two half-step rotations of :func:`_rk4`, same operations."""
+    cm = c * ch - s * sh
+    sm = s * ch + c * sh
+    return cm * ch - sm * sh, sm * ch + cm * sh
+
+
+@njit(cache=True, inline="always")
+def _batch_loop_shared_phase(x, v, u, c, s, h, n, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm):
+    """:func:`_batch_loop` for trajectories that all have the forcing phase ``(c, s)``: the
+    phase is rotated once per step for the batch instead of once per trajectory (the same
+    operations, so bitwise the same states). Returns the phase after the ``n`` steps."""
+    for _ in range(n):
+        for i in range(x.shape[0]):
+            xi, vi, _, _ = _rk4(x[i], v[i], c, s, u[i], h, ch, sh,
+                                alpha, p, qe, delta, gamma, mu, pm, qm)
+            x[i] = xi
+            v[i] = vi
+        c, s = _rotate(c, s, ch, sh)
+    return c, s
+
+
 def _make_batch(p_mode, q_mode):
     # p_mode, q_mode: ints closed over, compiled as constants (and part of numba's cache key);
     # -1 reads the modes at run time (the generic, branchy kernel)

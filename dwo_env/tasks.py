@@ -137,11 +137,12 @@ def _potential_phi(task, x, v, H, target, tr):
 
 
 @njit(cache=True, inline="always")
-def reward_cost_status(tr, x_old, v_old, x, v, x_delayed, v_delayed, target, target_new, a,
+def reward_cost_status(tr, x_old, v_old, x, v, H_raw, x_delayed, v_delayed, target, target_new, a,
                        delta, gamma, q, q_mode):
     """Reward, energy, safety cost and status of a step from (x_old, v_old) to (x, v).
 
-    ``tr`` is a row of :data:`dwo_env.core.TASK_DTYPE`; ``a`` the clipped normalized action;
+    ``tr`` is a row of :data:`dwo_env.core.TASK_DTYPE`; ``H_raw`` is :func:`_energy` of
+    ``(x, v)`` (computed by the caller in a vectorised pass); ``a`` the clipped normalized action;
     ``target``/``target_new`` the command before/after the step. Returns
     ``(x, v, H, reward, cost, status)``; with ``tr.terminate`` a non-finite state is replaced
     by the old one (status 2) and a state out of the box gets status 1, both with reward
@@ -154,9 +155,12 @@ def reward_cost_status(tr, x_old, v_old, x, v, x_delayed, v_delayed, target, tar
             status = 2
             x = x_old
             v = v_old
+            H_raw = _energy(x, v, delta, gamma, q, q_mode)
         elif abs(x) > tr.x_bound or abs(v) > tr.v_bound:
             status = 1
-    H = _energy_checked(x, v, delta, gamma, q, q_mode)
+    H = H_raw
+    if H != H:  # as _energy_checked: inf - inf becomes the dominant term's signed infinity
+        H = _energy_dominant(x, v, delta, gamma, q)
     cost = 0.0
     if tr.safety != 0:
         if task == 0:
