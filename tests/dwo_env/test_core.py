@@ -164,3 +164,32 @@ def test_batch_kernel_factory_specialisations_match_the_generic_kernel(modes):
     for y, z in zip(a, b):
         np.testing.assert_array_equal(y, z)
     assert dynamics.batch_kernel(pm, qm) is not dynamics.batch_kernel(0, 0)
+
+
+def test_lockstep_and_per_row_phase_paths_agree_bitwise():
+    """Rows at different forcing phases take the per-row rotation path, a lone row (or rows in
+    lockstep) the shared-rotation path: both give bitwise the single env's trajectory."""
+    t0 = np.array([0.0, 0.7, 3.1])
+    venv = DoubleWellVectorEnv(3, mu=0.3)
+    venv.reset(seed=4, options={"t0": t0})
+    assert len(set(venv._state.c)) == 3  # phases differ: the per-row path
+    singles = []
+    for i in range(3):
+        e = DoubleWellEnv(mu=0.3)
+        e.reset(seed=4 + i, options={"t0": float(t0[i])})
+        singles.append(e)
+    acts = np.random.default_rng(4).uniform(-1.3, 1.3, (60, 3, 1)).astype(np.float32)
+    for a in acts:
+        obs, r, *_ = venv.step(a)
+        for i, e in enumerate(singles):
+            o, ri, *_ = e.step(a[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert r[i] == ri
+    lock = DoubleWellVectorEnv(3, mu=0.3)
+    lock.reset(seed=4, options={"t0": 0.7})
+    assert len(set(lock._state.c)) == 1  # lockstep: the shared path
+    e = DoubleWellEnv(mu=0.3)
+    e.reset(seed=5, options={"t0": 0.7})
+    for a in acts:
+        obs, *_ = lock.step(a)
+        np.testing.assert_array_equal(obs[1], e.step(a[1])[0])
