@@ -5,7 +5,7 @@ Every function takes the argument's ``name`` and its ``value`` and returns the v
 ``float`` or an ``int``); a refusal raises with a message that names the argument and the allowed
 range. Users: :class:`~dwo_env.params.OscillatorParams` (its fields), :mod:`dwo_env.settings`
 (the env's arguments and reset options), :func:`dwo_env.dynamics.simulate`, and the diagnostics
-in :mod:`analysis` (through ``analysis._kernels.check_int`` / ``check_float``, with
+in :mod:`analysis` (through ``analysis._checks.check_int`` / ``check_float``, with
 ``lenient=True``).
 
 Two readings of a number:
