@@ -131,12 +131,19 @@ class BatchStateHandle(structref.StructRefProxy):
     """
 
 
-structref.define_proxy(BatchStateHandle, BatchStateType, list(BatchState._fields))
+#: Work space of the step kernel, held by the handle next to the state (allocated once: four
+#: allocations per call cost more than the whole step of a single env): the held force, the
+#: state before the step and the energies before their NaN check.
+WORK_FIELDS = ("work_u", "work_x_prev", "work_v_prev", "work_energy")
+
+structref.define_proxy(BatchStateHandle, BatchStateType, list(BatchState._fields) + list(WORK_FIELDS))
 
 
 def state_handle(state: BatchState) -> BatchStateHandle:
-    """The kernel handle of ``state`` (same arrays; see :class:`BatchStateHandle`)."""
-    return BatchStateHandle(*state)
+    """The kernel handle of ``state`` (same arrays; see :class:`BatchStateHandle`) with the
+    kernel's work space (:data:`WORK_FIELDS`)."""
+    n = state.x.shape[0]
+    return BatchStateHandle(*state, *(np.empty(n) for _ in WORK_FIELDS))
 
 
 #: One row of step results, filled by the step kernel (the observation is a separate float32
@@ -291,12 +298,14 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             if not math.isfinite(actions[i]):
                 bad += 1
         if bad:
-            return bad, 0
-        u = np.empty(n_rows)
-        x_prev = x.copy()
-        v_prev = v.copy()
+            return bad, 0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
+        u = state.work_u
+        x_prev = state.work_x_prev
+        v_prev = state.work_v_prev
         # 1. actions -> held force (Gymnasium's clipping convention)
         for i in range(n_rows):
+            x_prev[i] = x[i]
+            v_prev[i] = v[i]
             a = actions[i]
             rows[i].saturated = a > 1.0 or a < -1.0
             u[i] = u_max * min(max(a, -1.0), 1.0)
@@ -346,7 +355,7 @@ def _make_closed_loop(p_mode, q_mode, per_row):
                             ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
         # 3. the energies, in a pass of their own: with the modes compiled in it vectorises
         # (sqrt and the division by q are the costliest operations of the task part)
-        H_raw = np.empty(n_rows)
+        H_raw = state.work_energy
         if per_row or p_mode < 0:
             for i in range(n_rows):
                 ph = physics[i if per_row else 0]
@@ -407,7 +416,8 @@ def _make_closed_loop(p_mode, q_mode, per_row):
                 n_done += 1
             _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
                              tr.x_bound, tr.v_bound)
-        return 0, n_done
+        r0 = rows[0]
+        return 0, n_done, r0.reward, r0.energy, r0.cost, r0.status, r0.target, r0.x, r0.v
     return closed_loop_step
 
 
@@ -424,9 +434,11 @@ def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False):
     Arguments, all in place: ``actions`` (N,) float64 normalized actions (finite; clipped
     here), ``physics`` :data:`PHYSICS_DTYPE`, ``task`` :data:`TASK_DTYPE`, ``state`` the
     :class:`BatchState`'s kernel handle (:func:`state_handle`; advanced), ``rows`` (N,)
-    :data:`STEP_DTYPE` and ``obs`` (N, obs_dim) float32 (filled). Returns ``(n_bad, n_done)``:
-    the number of non-finite actions (when it is not 0 nothing was changed; the envs raise)
-    and of rows that terminated or were truncated.
+    :data:`STEP_DTYPE` and ``obs`` (N, obs_dim) float32 (filled). Returns ``(n_bad, n_done,
+    reward, energy, cost, status, target, x, v)``: the number of non-finite actions (when it
+    is not 0 nothing was changed; the envs raise), of rows that terminated or were truncated,
+    and row 0's results (the single env reads them from the return value: one tuple instead
+    of a read of the structured row, ~1.5 us less per step).
 
     Mode pairs outside :data:`dwo_env.dynamics.SPECIALISED_MODES` (and every ``per_row``
     kernel) share one generic kernel that reads the modes from ``physics`` at run time.

@@ -267,9 +267,9 @@ class DoubleWellEnv(gym.Env):
             a, u, sat = check_action(action, self.u_max)
         self._action[0] = a
         rows, obs = self._out
-        self._step_kernel(self._action, self._physics, self._task, self._state_handle, rows, obs)
+        _, _, r, H, cost, status, target, x, v = self._step_kernel(
+            self._action, self._physics, self._task, self._state_handle, rows, obs)
         obs = obs[0].copy()
-        r, H, cost, _, _, status, target, x, v, *_ = rows[0].item()
         if self._pobs is not None:
             obs = np.concatenate([obs, self._pobs])
         self._x = x

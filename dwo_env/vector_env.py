@@ -207,8 +207,8 @@ class DoubleWellVectorEnv(VectorEnv):
         N = self.num_envs
         acts = check_actions(actions, N)
         rows, obs = core.new_output(N, self.task)
-        n_bad, n_done = self._step_kernel(acts.reshape(N), self._physics, self._task,
-                                          self._state_handle, rows, obs)
+        n_bad, n_done, *_ = self._step_kernel(acts.reshape(N), self._physics, self._task,
+                                              self._state_handle, rows, obs)
         if n_bad:
             raise ValueError("actions contain non-finite values; allowed: finite numbers (clipped to [-1, 1])")
         # the results are field views of this step's own rows array (not copied: nothing else

@@ -43,7 +43,7 @@ def test_termination_off_keeps_integrating_out_of_the_box():
     rows, obs = core.new_output(1, "suppress")
     n = 40
     for _ in range(n):
-        assert kern(np.zeros(1), phys, task, handle, rows, obs) == (0, 0)
+        assert kern(np.zeros(1), phys, task, handle, rows, obs)[:2] == (0, 0)
         assert rows["status"][0] == 0 and rows["reward"][0] != -st.termination_penalty
     # the same trajectory from the plain integrator (u = 0): bitwise, since both run _rk4 from
     # the same phase and the phase rotation is shared
@@ -57,7 +57,7 @@ def test_termination_off_keeps_integrating_out_of_the_box():
     st, phys, task, state, kern = _setup(1, terminate=True, **kw)
     core.reset_rows(state, 0, 1.2, 0.0, 0.0, 1.0, st.params.omega)
     rows, obs = core.new_output(1, "suppress")
-    assert kern(np.zeros(1), phys, task, core.state_handle(state), rows, obs) == (0, 1)
+    assert kern(np.zeros(1), phys, task, core.state_handle(state), rows, obs)[:2] == (0, 1)
     assert rows["status"][0] == 1 and rows["terminated"][0]
     assert rows["reward"][0] == -st.termination_penalty
 
@@ -67,8 +67,8 @@ def test_non_finite_action_changes_nothing():
     core.reset_rows(state, np.arange(4), np.linspace(-1, 1, 4), 0.1, 0.0, 1.0, st.params.omega)
     before = [a.copy() for a in state]
     rows, obs = core.new_output(4, "suppress")
-    n_bad, _ = kern(np.array([0.1, np.nan, np.inf, 0.0]), phys, task, core.state_handle(state),
-                    rows, obs)
+    n_bad, *_ = kern(np.array([0.1, np.nan, np.inf, 0.0]), phys, task, core.state_handle(state),
+                     rows, obs)
     assert n_bad == 2
     for a, b in zip(before, state):
         np.testing.assert_array_equal(a, b)
