@@ -57,19 +57,12 @@ from numba import njit, prange
 
 from dwo_env.core import _observation_row
 from dwo_env.dynamics import _rk4
+from dwo_env.dynamics import _rotate as _rot
 
 __all__ = ["renorm_slot", "lanes_kernel", "control_kernel"]
 
 
 # --------------------------------------------------------------------------- small helpers
-@njit(cache=True, inline="always")
-def _rot(c, s, ch, sh):
-    """Phase after one RK4 step: two half-step rotations, the same operations as in ``_rk4``."""
-    cm = c * ch - s * sh
-    sm = s * ch + c * sh
-    return cm * ch - sm * sh, sm * ch + cm * sh
-
-
 @njit(cache=True, inline="always")
 def renorm_slot(g, R, ktr, ktot):
     """Renormalisation after global step ``g``: -2 none, -1 not recorded, j >= 0 into ``logs[j]``.
