@@ -366,39 +366,42 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             for i in range(n_rows):
                 H_raw[i] = _energy(x[i], v[i], delta, gamma, q, q_mode)
         # 4. ring buffer, reward, cost, status, observation
-        m = state.buf_x.shape[0]
+        # the state's arrays as locals (one field read each, not one per row)
+        k_arr, ring, target_arr, since_flip = state.k, state.ring, state.target, state.since_flip
+        buf_x, buf_v, t0 = state.buf_x, state.buf_v, state.t0
+        m = buf_x.shape[0]
         n_done = 0
         for i in range(n_rows):
             r = i if per_row else 0
             ph = physics[r]
             tr = task[r]
             qm = q_mode if q_mode >= 0 else ph.q_mode
-            k = state.k[i]
+            k = k_arr[i]
             # the slot after the current one holds the state one period ago (counters instead
             # of k % m and k // command_steps: an integer division per row costs as much as
             # the rest of this loop)
-            j = state.ring[i] + 1
+            j = ring[i] + 1
             if j == m:
                 j = 0
-            state.ring[i] = j
-            x_delayed = state.buf_x[j, i]
-            v_delayed = state.buf_v[j, i]
-            tg = state.target[i]
+            ring[i] = j
+            x_delayed = buf_x[j, i]
+            v_delayed = buf_v[j, i]
+            tg = target_arr[i]
             tg_new = tg
-            since = state.since_flip[i] + 1
+            since = since_flip[i] + 1
             if since == command_steps:
                 since = 0
                 tg_new = -tg
-            state.since_flip[i] = since
-            state.target[i] = tg_new
+            since_flip[i] = since
+            target_arr[i] = tg_new
             xn, vn, H, rew, cost, status = reward_cost_status(
                 tr, x_prev[i], v_prev[i], x[i], v[i], H_raw[i], x_delayed, v_delayed, tg, tg_new,
                 min(max(actions[i], -1.0), 1.0), ph.delta, ph.gamma, ph.q, qm)
             x[i] = xn
             v[i] = vn
-            state.buf_x[j, i] = xn
-            state.buf_v[j, i] = vn
-            state.k[i] = k + 1
+            buf_x[j, i] = xn
+            buf_v[j, i] = vn
+            k_arr[i] = k + 1
             row = rows[i]
             row.x = xn
             row.v = vn
@@ -407,7 +410,7 @@ def _make_closed_loop(p_mode, q_mode, per_row):
             row.cost = cost
             row.status = status
             row.target = tg_new
-            row.t = state.t0[i] + (k + 1) * tk.dt
+            row.t = t0[i] + (k + 1) * tk.dt
             row.well = (xn > 0.0) - (xn < 0.0)
             row.in_well = H < 0.0
             row.terminated = status != 0
