@@ -181,8 +181,8 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     target0 = float(control.target_well)
     cs = control.command_steps
 
-    def target_at(k):
-        return target0 if (k // cs) % 2 == 0 else -target0
+    def target_at(k):  # the env's command schedule
+        return tasks.target_at(target0, k, cs)
 
     xs0 = np.concatenate([states[0], states[2]]) if lyap else states[0].copy()
     vs0 = np.concatenate([states[1], states[3]]) if lyap else states[1].copy()

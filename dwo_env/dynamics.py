@@ -42,7 +42,6 @@ __all__ = [
     "rk4_step",
     "integrate",
     "rk4_batch",
-    "rk4_batch_rows",
     "batch_kernel",
     "simulate",
 ]
@@ -227,26 +226,6 @@ def batch_kernel(pm: int, qm: int):
     """
     key = (int(pm), int(qm))
     return _compiled_batch(*key) if key in SPECIALISED_MODES else _compiled_batch(-1, -1)
-
-
-@njit(cache=True)
-def rk4_batch_rows(x, v, c, s, u, h, n, Pn, pmn, qmn):
-    """As :func:`rk4_batch` with per-trajectory parameters: row ``Pn[i]`` (N, 7), modes
-    ``pmn[i], qmn[i]`` (domain randomization). Trajectory ``i`` gets exactly the operations of
-    ``n`` successive ``_rk4`` steps with its own parameters (not vectorised: the power modes
-    vary by row)."""
-    for i in range(x.shape[0]):
-        w = Pn[i, 6]
-        ch = math.cos(0.5 * w * h)
-        sh = math.sin(0.5 * w * h)
-        xi, vi, ci, si = x[i], v[i], c[i], s[i]
-        for _ in range(n):
-            xi, vi, ci, si = _rk4(xi, vi, ci, si, u[i], h, ch, sh, Pn[i, 0], Pn[i, 1], Pn[i, 2] - 1.0,
-                                  Pn[i, 3], Pn[i, 4], Pn[i, 5], pmn[i], qmn[i])
-        x[i] = xi
-        v[i] = vi
-        c[i] = ci
-        s[i] = si
 
 
 def rk4_batch(x, v, c, s, u, h, n, P, pm, qm):

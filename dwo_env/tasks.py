@@ -109,13 +109,18 @@ def _energy_dominant(x, v, delta, gamma, q):
 
 
 @njit(cache=True, inline="always")
-def _energy_checked(x, v, delta, gamma, q, qm):
-    """:func:`_energy`, never NaN for a finite state: ``inf - inf`` becomes the dominant term's
-    signed infinity (the value itself is unchanged wherever it is not NaN)."""
-    H = _energy(x, v, delta, gamma, q, qm)
+def _not_nan_energy(H, x, v, delta, gamma, q):
+    """``H = _energy(x, v, ...)`` with ``inf - inf`` (NaN for a finite state) replaced by the
+    dominant term's signed infinity; ``H`` itself wherever it is not NaN."""
     if H != H:
         H = _energy_dominant(x, v, delta, gamma, q)
     return H
+
+
+@njit(cache=True, inline="always")
+def _energy_checked(x, v, delta, gamma, q, qm):
+    """:func:`_energy`, never NaN for a finite state (:func:`_not_nan_energy`)."""
+    return _not_nan_energy(_energy(x, v, delta, gamma, q, qm), x, v, delta, gamma, q)
 
 
 @njit(cache=True, inline="always")
@@ -158,9 +163,7 @@ def reward_cost_status(tr, x_old, v_old, x, v, H_raw, x_delayed, v_delayed, targ
             H_raw = _energy(x, v, delta, gamma, q, q_mode)
         elif abs(x) > tr.x_bound or abs(v) > tr.v_bound:
             status = 1
-    H = H_raw
-    if H != H:  # as _energy_checked: inf - inf becomes the dominant term's signed infinity
-        H = _energy_dominant(x, v, delta, gamma, q)
+    H = _not_nan_energy(H_raw, x, v, delta, gamma, q)
     cost = 0.0
     if tr.safety != 0:
         if task == 0:
