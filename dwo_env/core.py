@@ -480,7 +480,7 @@ def _typeof(a):
 
 
 @njit(cache=True)
-def observe(physics, task, state, obs, per_row):
+def observe(task, state, obs, per_row):
     """Observations of rows just reset (their delayed state, the ring buffer's current slot,
     is the initial state)."""
     for i in range(state.x.shape[0]):

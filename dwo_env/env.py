@@ -243,7 +243,7 @@ class DoubleWellEnv(gym.Env):
         H = float(core.energy(self._physics, self._state.x, self._state.v, False)[0])
         target = target0
         obs = np.empty((1, tasks.OBS_DIM[self.task]), dtype=np.float32)
-        core.observe(self._physics, self._task, self._state_handle, obs, False)
+        core.observe(self._task, self._state_handle, obs, False)
         obs = obs[0]
         if self._pobs is not None:
             obs = np.concatenate([obs, self._pobs])

@@ -151,7 +151,7 @@ class DoubleWellVectorEnv(VectorEnv):
 
     def _obs_all(self) -> np.ndarray:
         obs = np.empty((self.num_envs, tasks.OBS_DIM[self.task]), dtype=np.float32)
-        core.observe(self._physics, self._task, self._state_handle, obs, self._randomized)
+        core.observe(self._task, self._state_handle, obs, self._randomized)
         return self._with_params(obs)
 
     def _infos(self, u, sat, H, target, status=None, t=None, x=None, v=None, well=None,
