@@ -16,7 +16,7 @@ import numpy as np
 from dwo_env.params import OscillatorParams
 
 from ._checks import DEFAULT_DIR
-from ._lanes import control_kernel, lanes_kernel
+from ._lanes import LanePhase, LaneSchedule, LaneStep, lanes_kernel
 from ._results import LaneParams, Run, n_logs
 
 #: Lanes per block (24 KiB of lane data at 96 B per lane: fits L1).
@@ -72,10 +72,10 @@ def run_open(lp: LaneParams, x0: np.ndarray, v0: np.ndarray, *, transient: int, 
     dchv = np.cos(0.5 * lp.omega * dhv)
     dshv = np.sin(0.5 * lp.omega * dhv)
     if own:
-        step_consts = (h, chv, shv, dhv, dchv, dshv)
+        step = LaneStep(h, chv, shv, dhv, dchv, dshv)
     else:
-        step_consts = (float(h[0]), float(chv[0]), float(shv[0]), float(dhv[0]), float(dchv[0]),
-               float(dshv[0]))
+        step = LaneStep(float(h[0]), float(chv[0]), float(shv[0]), float(dhv[0]),
+                        float(dchv[0]), float(dshv[0]))
     navg = periods * spp
     ktot = (transient + periods) * spp
     logs = np.zeros((n_logs(navg, R) if lyap else 0, L))
@@ -102,15 +102,16 @@ def run_open(lp: LaneParams, x0: np.ndarray, v0: np.ndarray, *, transient: int, 
     bar = _progress_bar(progress, est, total, desc)
     if bar is not None:
         chunk = max(1, min(chunk, total // 20 or 1))
-    float_args = (math.cos(anchor), math.sin(anchor), float(d0), DEFAULT_DIR, DEFAULT_DIR)
+    phase = LanePhase(math.cos(anchor), math.sin(anchor), float(d0), DEFAULT_DIR, DEFAULT_DIR)
     qe = lp.q - 1.0
     try:
         k = 0
         while k < total:
             nper = min(chunk, total - k)
-            int_args = (k * spp, nper, spp, R, transient, ktot, nsec)
-            kern(x, v, xp, vp, lp.alpha, lp.p, qe, lp.delta, lp.gamma, lp.mu, step_consts,
-                 float_args, int_args, logs, sx, sv, xmin, xmax, block)
+            schedule = LaneSchedule(g0=k * spp, periods=nper, spp=spp, renorm_every=R,
+                                    transient=transient, total_steps=ktot, section_step=nsec)
+            kern(x, v, xp, vp, lp.alpha, lp.p, qe, lp.delta, lp.gamma, lp.mu, step, phase,
+                 schedule, logs, sx, sv, xmin, xmax, block)
             k += nper
             if bar is not None:
                 bar.update(nper)
@@ -136,20 +137,44 @@ def _actions(policy, obs: np.ndarray) -> np.ndarray:
     return a
 
 
+def _diagnostic_task(params: OscillatorParams, control, h: float, nsub: int) -> np.ndarray:
+    """The env's task record for the diagnostics' closed loop: the control settings and the
+    env's reward defaults, the diagnostics' RK4 grid (``h = T/steps_per_period``, ``nsub``
+    substeps per control step), no termination and no truncation."""
+    from dwo_env import core
+    from dwo_env.settings import EnvSettings
+
+    st = EnvSettings(params, task=control.task, u_max=control.u_max,
+                     control_steps_per_period=control.control_steps_per_period,
+                     command_periods=control.command_periods, x_bound=control.x_bound,
+                     v_bound=control.v_bound)
+    task = core.task_record(st, terminate=False)
+    task["h"] = h
+    task["substeps"] = nsub
+    task["dt"] = nsub * h
+    task["command_steps"] = control.command_steps
+    task["max_steps"] = np.iinfo(np.int64).max
+    return task
+
+
 def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, transient: int,
                periods: int, spp: int, policy, control, lyap: bool, d0: float = 1e-4,
                R: int | None = None, dirc=None, dirs=None, n_strobe: int = 0, nsec: int = 0,
                frac: float = 0.0, record: bool = False, progress=None,
                desc: str = "closed loop") -> Run:
-    """Closed loop with zero-order hold, as the env: a Python loop over control steps.
+    """Closed loop with zero-order hold: the env's step kernel on the references and their
+    companions, one Python iteration per control step.
 
     ``policy`` (normalized actions, or None for u = 0) is called once per control step on the
-    float32 observations of all reference lanes and (if ``lyap``) their companions; the force
-    ``u = u_max*clip(a, -1, 1)`` is held over the ``spp/control_steps_per_period`` RK4 steps of
-    the interval. ``control`` is a :class:`analysis.policies.ControlSettings`.
+    float32 observations of all reference lanes and (if ``lyap``) their companions (``2N``
+    rows); then one call of :func:`dwo_env.core.closed_loop_kernel`'s probed kernel
+    (``terminate = 0``) holds ``u = u_max*clip(a, -1, 1)`` over the
+    ``spp/control_steps_per_period`` RK4 steps of the interval, recording sections,
+    trajectory and renormalisations (:mod:`dwo_env.probe`). ``control`` is a
+    :class:`analysis.policies.ControlSettings`.
     """
-    from dwo_env import core, tasks
-    from dwo_env.dynamics import modes
+    from dwo_env import core
+    from dwo_env.probe import new_probe
 
     m = control.control_steps_per_period
     if spp % m:
@@ -158,112 +183,76 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     nsub = spp // m
     R = spp if R is None else R
     N = x0.shape[0]
-    P = params.as_array()
-    pm, qm = modes(P)
     T = params.period
     h = T / spp
-    w = params.omega
-    states = np.zeros((4, N))  # x, v, xp, vp
-    states[0] = x0
-    states[1] = v0
+    rows = 2 * N if lyap else N
+    physics = core.physics_record(params)
+    task = _diagnostic_task(params, control, h, nsub)
+    state = core.new_state(rows, m)
+    xs0, vs0 = x0, v0
     if lyap:
         dc = np.full(N, DEFAULT_DIR) if dirc is None else dirc
         ds = np.full(N, DEFAULT_DIR) if dirs is None else dirs
-        states[2] = x0 + d0 * dc
-        states[3] = v0 + d0 * ds
-    forces = np.zeros((2, N))  # reference, companion
-    delay_buf = np.empty((4, m, N))
-    for r in range(4):
-        delay_buf[r] = states[r]
-    task_code = tasks.TASKS[control.task]
-    rows = 2 * N if lyap else N
-    obs = np.empty((rows, tasks.OBS_DIM[control.task]), dtype=np.float32)
-    target0 = float(control.target_well)
-    cs = control.command_steps
-
-    def target_at(k):  # the env's command schedule
-        return tasks.target_at(target0, k, cs)
-
-    xs0 = np.concatenate([states[0], states[2]]) if lyap else states[0].copy()
-    vs0 = np.concatenate([states[1], states[3]]) if lyap else states[1].copy()
-    core.write_observations(task_code, xs0, vs0, np.ones(rows), np.zeros(rows), xs0, vs0,
-                    np.full(rows, target_at(0)), control.x_bound, control.v_bound, obs)
-    dh = frac * h
-    # the kernel's constant scalars, in its argument order (see control_kernel)
-    consts = (float(P[0]), float(P[1]), float(P[2]) - 1.0, float(P[3]), float(P[4]), float(P[5]),
-              float(h), math.cos(0.5 * w * h), math.sin(0.5 * w * h),
-              float(dh), math.cos(0.5 * w * dh), math.sin(0.5 * w * dh),
-              float(d0), DEFAULT_DIR, DEFAULT_DIR, 1.0, 0.0,
-              float(control.x_bound), float(control.v_bound))
-    schedule = (int(R), transient * spp, (transient + periods) * spp, nsub, int(task_code))
+        xs0 = np.concatenate([x0, x0 + d0 * dc])
+        vs0 = np.concatenate([v0, v0 + d0 * ds])
+    core.reset_rows(state, np.arange(rows), xs0, vs0, 0.0, float(control.target_well),
+                    params.omega)
+    handle = core.state_handle(state)
+    out = core.new_output(rows, control.task)
+    core.observe(task, state, out.obs, False)
     navg = periods * spp
-    logs = np.zeros((n_logs(navg, R) if lyap else 0, N))
-    strobe = np.zeros((2, n_strobe, N))
-    x_range = np.empty((2, N))  # running min, max of x
-    x_range[0] = math.inf
-    x_range[1] = -math.inf
+    probe = new_probe(N, lyap=lyap, transient=transient, periods=periods, steps_per_period=spp,
+                      substeps=nsub, renorm_every=R, n_logs=n_logs(navg, R), d0=d0,
+                      dirc=DEFAULT_DIR, dirs=DEFAULT_DIR, n_strobe=n_strobe, section_step=nsec,
+                      dh=frac * h, omega=params.omega, record=record)
+    kern = core.closed_loop_kernel(int(physics["p_mode"][0]), int(physics["q_mode"][0]),
+                                   probed=True)
     n_rec = navg + 1 if record else 0
-    traj = np.zeros((2, n_rec, N))
     u_traj = np.zeros((n_rec, N)) if record else None
-    kern = control_kernel(pm, qm, bool(lyap))
     u_max = float(control.u_max)
+    actions = np.zeros(rows)
+    force = np.zeros(N)
     sum_u2 = np.zeros(N)
     n_lim = np.zeros(N)
     n_clip = np.zeros(N)
     u_abs_max = np.zeros(N)
     n_ctrl = 0
-    sec_interval, jsec = divmod(nsec, nsub)
     total = transient + periods
-    est = total * m * (2e-5 + (2 * N if lyap else N) * nsub * _STEP_COST)
+    est = total * m * (2e-5 + rows * nsub * _STEP_COST)
     bar = _progress_bar(progress, est, total, desc)
     try:
         for kc in range(total * m):
             k, kin = divmod(kc, m)
-            if kin == 0:
-                c, s = 1.0, 0.0
-            if kc == transient * m:
-                x_range[0] = math.inf
-                x_range[1] = -math.inf
             avg = k >= transient
             if policy is not None:
-                a = _actions(policy, obs)
-                ac = np.clip(a, -1.0, 1.0)
-                forces[0] = u_max * ac[:N]
-                if lyap:
-                    forces[1] = u_max * ac[N:]
+                actions = np.ascontiguousarray(_actions(policy, out.obs))
+                ac = np.clip(actions[:N], -1.0, 1.0)
+                force = u_max * ac
                 if avg:
                     n_ctrl += 1
-                    sum_u2 += forces[0] * forces[0]
-                    n_lim += np.abs(ac[:N]) >= 1.0
-                    n_clip += np.abs(a[:N]) > 1.0
-                    np.maximum(u_abs_max, np.abs(forces[0]), out=u_abs_max)
-            row = k - transient
-            if kin == sec_interval and 0 <= row < n_strobe:
-                sec_step, sec_row = jsec, row
-            else:
-                sec_step, sec_row = -1, 0
+                    sum_u2 += force * force
+                    n_lim += np.abs(ac) >= 1.0
+                    n_clip += np.abs(actions[:N]) > 1.0
+                    np.maximum(u_abs_max, np.abs(force), out=u_abs_max)
             if record and avg:
-                trow = row * spp + kin * nsub
-                u_traj[row * spp + kin * nsub: row * spp + (kin + 1) * nsub] = forces[0]
-            else:
-                trow = -1
-            period_end = 1 if kin == m - 1 else 0
-            c, s = kern(states, forces, delay_buf, logs, strobe, x_range, traj, obs, *consts,
-                        c, s, target_at(kc + 1), kc * nsub, kc, sec_step, sec_row, trow,
-                        period_end, *schedule)
+                lo = (k - transient) * spp + kin * nsub
+                u_traj[lo:lo + nsub] = force
+            kern(actions, physics, task, handle, out.rows, out.obs, probe)
             if bar is not None and kin == m - 1:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
+    x, v = state.x[:N].copy(), state.v[:N].copy()
+    traj = None
     if record:
-        traj[0, -1] = states[0]
-        traj[1, -1] = states[1]
-        u_traj[-1] = forces[0]
-    run = Run(logs=logs, sx=strobe[0], sv=strobe[1], x_min=x_range[0], x_max=x_range[1],
-              h=np.full(N, h), n_avg_steps=navg, renorm_every=R, x=states[0].copy(),
-              v=states[1].copy(),
-              traj=traj if record else None, u_traj=u_traj)
+        probe.traj_x[-1] = x
+        probe.traj_v[-1] = v
+        u_traj[-1] = force
+        traj = np.stack([probe.traj_x, probe.traj_v])
+    run = Run(logs=probe.logs, sx=probe.strobe_x, sv=probe.strobe_v, x_min=probe.x_min,
+              x_max=probe.x_max, h=np.full(N, h), n_avg_steps=navg, renorm_every=R, x=x, v=v,
+              traj=traj, u_traj=u_traj)
     if policy is not None and n_ctrl:
         run.u_rms = np.sqrt(sum_u2 / n_ctrl)
         run.at_limit = n_lim / n_ctrl

@@ -1,6 +1,7 @@
-"""Numba lane kernels of the chaos diagnostics (private): open-loop lanes, the closed-loop
-control interval and their small helpers. The drivers of :mod:`analysis._drivers` size the
-arguments and call them; the tangent-space kernels are in :mod:`analysis._tangent`.
+"""Numba lane kernels of the open-loop chaos diagnostics (private). The drivers of
+:mod:`analysis._drivers` size the arguments and call them; the tangent-space kernels are in
+:mod:`analysis._tangent`; the closed loop runs the env's own step kernel
+(:func:`dwo_env.core.closed_loop_kernel`, probed: :mod:`dwo_env.probe`).
 
 Conventions shared by every kernel here
 ---------------------------------------
@@ -16,14 +17,14 @@ Conventions shared by every kernel here
   scalar stores, so LLVM vectorises the lane loop (SIMD). The power modes of the damping and
   restoring terms (:func:`dwo_env.dynamics.power_mode`) and the Lyapunov switch must be
   compile-time constants for that (a run-time branch in the lane loop defeats SIMD): small
-  factories (:func:`lanes_kernel`, :func:`control_kernel`) close over them, so numba compiles
+  factories (:func:`lanes_kernel`) close over them, so numba compiles
   (and caches on disk) one specialisation per combination actually used.
 * Lanes are processed in blocks (array views) of at most ``block`` lanes: a block's working set
   stays in L1/L2 and blocks are what ``prange`` distributes in the parallel variants. Blocks do
   not interact, so serial, parallel and any block size give bitwise the same numbers.
 * Two-trajectory (Benettin/Wolf) maximal Lyapunov exponent: each reference lane ``(x, v)`` has a
   companion ``(xp, vp)`` at distance ``d0``. After global step ``g`` (steps counted from t0) the
-  pair is renormalised when :func:`renorm_slot` says so: every ``R`` steps during the transient
+  pair is renormalised when :func:`dwo_env.probe.renorm_slot` says so: every ``R`` steps during the transient
   (aligns the perturbation, not recorded), once at the end of the transient, then every ``R``
   steps of the averaging window and at its end (recorded: ``logs[slot, lane] = ln(d/d0)``).
   ``lambda_1 = sum(logs) / (averaging time)``. A distance that collapses to exactly 0 (finite-
@@ -31,7 +32,7 @@ Conventions shared by every kernel here
   default direction; a non-finite one records NaN.
 * Calls between numba functions stay under 31 arguments (CPython compiles longer calls to
   ``CALL_FUNCTION_EX``, which numba cannot inline); the open-loop kernel's scalars travel in the
-  three tuples documented in :func:`lanes_kernel`.
+  three named tuples :class:`LaneStep`, :class:`LanePhase` and :class:`LaneSchedule`.
 
 Short names used throughout
 ---------------------------
@@ -51,54 +52,55 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
-from dwo_env.core import _observation_row
 from dwo_env.dynamics import _rk4
 from dwo_env.dynamics import _rotate as _rot
+from dwo_env.probe import renorm as _renorm
+from dwo_env.probe import renorm_slot
 
-__all__ = ["renorm_slot", "lanes_kernel", "control_kernel"]
+__all__ = ["lanes_kernel", "LaneStep", "LanePhase", "LaneSchedule"]
+
+
+class LaneStep(NamedTuple):
+    """The RK4 step and the section sub-step with their half-step rotations: floats, or (L,)
+    arrays when every lane has its own omega (``own_phase``)."""
+
+    h: Any     #: RK4 step
+    ch: Any    #: (cos, sin)(omega*h/2)
+    sh: Any
+    dh: Any    #: sub-step from the grid point to the section (0 <= dh < h)
+    dch: Any   #: (cos, sin)(omega*dh/2)
+    dsh: Any
+
+
+class LanePhase(NamedTuple):
+    """The forcing phase at every period start and the companions' distance and restart
+    direction."""
+
+    c0: float
+    s0: float
+    d0: float
+    dirc: float
+    dirs: float
+
+
+class LaneSchedule(NamedTuple):
+    """Which steps one call advances and when it samples and renormalises."""
+
+    g0: int            #: global step of the call's first step (a period start)
+    periods: int       #: periods this call advances
+    spp: int           #: RK4 steps per period
+    renorm_every: int  #: steps between renormalisations (R)
+    transient: int     #: transient periods (ktrp)
+    total_steps: int   #: all steps of the run (ktot)
+    section_step: int  #: grid step of a period after which the section lies (nsec)
 
 
 # --------------------------------------------------------------------------- small helpers
-@njit(cache=True, inline="always")
-def renorm_slot(g, R, ktr, ktot):
-    """Renormalisation after global step ``g``: -2 none, -1 not recorded, j >= 0 into ``logs[j]``.
-
-    ``R``: steps between renormalisations; ``ktr``: transient steps; ``ktot``: all steps.
-    """
-    if g <= ktr:
-        if g % R == 0 or g == ktr:
-            return -1
-        return -2
-    a = g - ktr
-    if a % R == 0 or g == ktot:
-        return (a - 1) // R
-    return -2
-
-
-@njit(cache=True)
-def _renorm(x, v, xp, vp, logs, slot, d0, dirc, dirs, scale):
-    """Renormalise every lane's companion to distance d0; ``scale[i]`` gets the factor used."""
-    for i in range(x.shape[0]):
-        dx = xp[i] - x[i]
-        dv = vp[i] - v[i]
-        d = math.sqrt(dx * dx + dv * dv)
-        if slot >= 0:
-            logs[slot, i] = math.log(d / d0)
-        if d > 0.0 and d < math.inf:
-            f = d0 / d
-            xp[i] = x[i] + f * dx
-            vp[i] = v[i] + f * dv
-            scale[i] = f
-        else:
-            xp[i] = x[i] + d0 * dirc
-            vp[i] = v[i] + d0 * dirs
-            scale[i] = 0.0
-
-
 @njit(cache=True)
 def _sample(x, v, u, c, s, dh, dch, dsh, alpha, p, qe, delta, gamma, mu, pm, qm, row, sx, sv):
     """Section sample: the state a sub-step ``dh`` after the grid point (not committed), written
@@ -127,12 +129,13 @@ def _sample(x, v, u, c, s, dh, dch, dsh, alpha, p, qe, delta, gamma, mu, pm, qm,
 # numba IR inlining per specialisation, and numba.literally costs a failed compile attempt per
 # call from Python.
 def _make_lanes_shared(pm, qm, lyap, par):
-    def kernel(x, v, xp, vp, alpha, p, qe, delta, gamma, mu, step_consts, float_args, int_args,
+    def kernel(x, v, xp, vp, alpha, p, qe, delta, gamma, mu, step, phase, schedule,
                logs, sx, sv, xmin, xmax, block):
         _par = par  # noqa: F841 (part of the cache key: serial and parallel compile apart)
-        h, ch, sh, dh, dch, dsh = step_consts
-        c0, s0, d0, dirc, dirs = float_args
-        g0, nper, spp, R, ktrp, ktot, nsec = int_args
+        h, ch, sh, dh, dch, dsh = step.h, step.ch, step.sh, step.dh, step.dch, step.dsh
+        c0, s0, d0, dirc, dirs = phase.c0, phase.s0, phase.d0, phase.dirc, phase.dirs
+        g0, nper, spp, R = schedule.g0, schedule.periods, schedule.spp, schedule.renorm_every
+        ktrp, ktot, nsec = schedule.transient, schedule.total_steps, schedule.section_step
         Lt = x.shape[0]
         nb = (Lt + block - 1) // block
         ktr = ktrp * spp
@@ -196,12 +199,13 @@ def _make_lanes_shared(pm, qm, lyap, par):
 
 
 def _make_lanes_own(pm, qm, lyap, par):
-    def kernel(x, v, xp, vp, alpha, p, qe, delta, gamma, mu, step_consts, float_args, int_args,
+    def kernel(x, v, xp, vp, alpha, p, qe, delta, gamma, mu, step, phase, schedule,
                logs, sx, sv, xmin, xmax, block):
         _par = par  # noqa: F841
-        h, ch, sh, dh, dch, dsh = step_consts
-        c0, s0, d0, dirc, dirs = float_args
-        g0, nper, spp, R, ktrp, ktot, nsec = int_args
+        h, ch, sh, dh, dch, dsh = step.h, step.ch, step.sh, step.dh, step.dch, step.dsh
+        c0, s0, d0, dirc, dirs = phase.c0, phase.s0, phase.d0, phase.dirc, phase.dirs
+        g0, nper, spp, R = schedule.g0, schedule.periods, schedule.spp, schedule.renorm_every
+        ktrp, ktot, nsec = schedule.transient, schedule.total_steps, schedule.section_step
         Lt = x.shape[0]
         nb = (Lt + block - 1) // block
         ktr = ktrp * spp
@@ -279,20 +283,14 @@ def _make_lanes_own(pm, qm, lyap, par):
 def lanes_kernel(pm: int, qm: int, lyap: bool, own_phase: bool, parallel: bool):
     """Compiled open-loop lanes kernel for power modes ``(pm, qm)`` (compile-time constants).
 
-    Signature ``kernel(x, v, xp, vp, alpha, p, qe, delta, gamma, mu, step_consts, float_args,
-    int_args, logs, sx, sv, xmin, xmax, block)``, advancing all lanes by ``nper`` periods in
+    Signature ``kernel(x, v, xp, vp, alpha, p, qe, delta, gamma, mu, step, phase, schedule,
+    logs, sx, sv, xmin, xmax, block)``, advancing all lanes by ``schedule.periods`` periods in
     place:
 
     * ``x, v`` (L,) reference states, ``xp, vp`` (L,) their companions (unused unless ``lyap``);
       ``alpha, p, qe, delta, gamma, mu`` (L,) per-lane constants (``qe = q - 1``).
-    * ``step_consts = (h, ch, sh, dh, dch, dsh)``: the RK4 step and the section sub-step with
-      their half-step rotations; floats, or (L,) arrays if ``own_phase`` (every lane has its own
-      omega).
-    * ``float_args = (c0, s0, d0, dirc, dirs)``: the phase (cos, sin) at every period start, the
-      companions' distance and restart direction.
-    * ``int_args = (g0, nper, spp, R, ktrp, ktot, nsec)``: the global step of the first step (a
-      period start), periods to advance, RK4 steps per period, steps between renormalisations,
-      transient periods, all steps of the run, the step after which the section lies.
+    * ``step`` a :class:`LaneStep` (floats, or (L,) arrays if ``own_phase``: every lane has its
+      own omega), ``phase`` a :class:`LanePhase`, ``schedule`` a :class:`LaneSchedule`.
     * Outputs: ``logs`` (n_logs, L) the recorded ``ln(d/d0)``; ``sx, sv`` (n_strobe, L) the section
       samples of periods ``ktrp + row``; ``xmin, xmax`` (L,) the extremes of x over the averaging
       window. ``block``: lanes per block.
@@ -302,124 +300,3 @@ def lanes_kernel(pm: int, qm: int, lyap: bool, own_phase: bool, parallel: bool):
     make = _make_lanes_own if own_phase else _make_lanes_shared
     par = bool(parallel)
     return njit(cache=True, parallel=par)(make(int(pm), int(qm), bool(lyap), par))
-
-
-# --------------------------------------------------------------------------- closed loop
-def _make_control(pm, qm, lyap):
-    def kernel(states, forces, delay_buf, logs, strobe, x_range, traj, obs,
-               alpha, p, qe, delta, gamma, mu, h, ch, sh, dh, dch, dsh, d0, dirc, dirs, c0, s0,
-               x_bound, v_bound, c, s, target, g, kc, jsec, srow, trow, period_end,
-               R, ktr, ktot, nsub, task):
-        x = states[0]
-        v = states[1]
-        xp = states[2]
-        vp = states[3]
-        u = forces[0]
-        up = forces[1]
-        xmin = x_range[0]
-        xmax = x_range[1]
-        N = x.shape[0]
-        scale = np.empty(N)
-        for st in range(nsub):
-            if st == jsec:
-                _sample(x, v, u, np.full(N, c), np.full(N, s), np.full(N, dh),
-                        np.full(N, dch), np.full(N, dsh), np.full(N, alpha),
-                        np.full(N, p), np.full(N, qe), np.full(N, delta), np.full(N, gamma),
-                        np.full(N, mu), pm, qm, srow, strobe[0], strobe[1])
-            if trow >= 0:
-                for i in range(N):
-                    traj[0, trow + st, i] = x[i]
-                    traj[1, trow + st, i] = v[i]
-            for i in range(N):
-                xi, vi, _, _ = _rk4(x[i], v[i], c, s, u[i], h, ch, sh,
-                                    alpha, p, qe, delta, gamma, mu, pm, qm)
-                x[i] = xi
-                v[i] = vi
-                xmin[i] = min(xmin[i], xi)
-                xmax[i] = max(xmax[i], xi)
-                if lyap:
-                    xq, vq, _, _ = _rk4(xp[i], vp[i], c, s, up[i], h, ch, sh,
-                                        alpha, p, qe, delta, gamma, mu, pm, qm)
-                    xp[i] = xq
-                    vp[i] = vq
-            c, s = _rot(c, s, ch, sh)
-            g += 1
-            if lyap:
-                slot = renorm_slot(g, R, ktr, ktot)
-                if slot > -2:
-                    _renorm(x, v, xp, vp, logs, slot, d0, dirc, dirs, scale)
-                    _scale_buffers(delay_buf, scale)
-        if period_end == 1:
-            c = c0
-            s = s0
-        _buffers_obs(states, delay_buf, obs, kc, c, s, x_bound, v_bound, target, task, lyap)
-        return c, s
-    return kernel
-
-
-@njit(cache=True)
-def _scale_buffers(delay_buf, scale):
-    """Companion ring buffers pulled toward the reference's by the renormalisation factors."""
-    for j in range(delay_buf.shape[1]):
-        for i in range(delay_buf.shape[2]):
-            f = scale[i]
-            delay_buf[2, j, i] = delay_buf[0, j, i] + f * (delay_buf[2, j, i] - delay_buf[0, j, i])
-            delay_buf[3, j, i] = delay_buf[1, j, i] + f * (delay_buf[3, j, i] - delay_buf[1, j, i])
-
-
-@njit(cache=True)
-def _buffers_obs(states, delay_buf, obs, kc, c, s, xb, vb, tg, task, lyap):
-    """Ring buffer and observations after control step ``kc``, written by the env's
-    :func:`dwo_env.core._observation_row`.
-
-    ``xb, vb``: the observation bounds of x and v; ``tg``: the commanded well (task jump);
-    ``task``: the :data:`dwo_env.tasks.TASKS` code (0 suppress: delayed state, else the target).
-    """
-    N = states.shape[1]
-    m = delay_buf.shape[1]
-    j = (kc + 1) % m
-    nb = 2 if lyap else 1
-    for b in range(nb):
-        for i in range(N):
-            xi = states[2 * b, i]
-            vi = states[2 * b + 1, i]
-            xd = delay_buf[2 * b, j, i]
-            vd = delay_buf[2 * b + 1, j, i]
-            delay_buf[2 * b, j, i] = xi
-            delay_buf[2 * b + 1, j, i] = vi
-            # the env's own observation writer (one place for the observation layout)
-            _observation_row(obs, b * N + i, task, xi, vi, c, s, xd, vd, tg, xb, vb)
-
-
-@functools.lru_cache(maxsize=None)
-def control_kernel(pm: int, qm: int, lyap: bool):
-    """Compiled kernel of one control interval of the closed loop (zero-order hold).
-
-    Signature ``kernel(states, forces, delay_buf, logs, strobe, x_range, traj, obs, alpha, p, qe,
-    delta, gamma, mu, h, ch, sh, dh, dch, dsh, d0, dirc, dirs, c0, s0, x_bound, v_bound, c, s,
-    target, g, kc, jsec, srow, trow, period_end, R, ktr, ktot, nsub, task) -> (c, s)``, arrays in
-    place:
-
-    * ``states`` (4, N): x, v of the reference lanes and xp, vp of their companions (if
-      ``lyap``); ``forces`` (2, N): the forces held over the interval (reference, companion).
-    * ``delay_buf`` (4, m, N): ring buffers of the states at the control instants (the env's
-      delayed state), reference and companion; ``obs`` (N or 2N, obs_dim) float32 is filled with
-      the observations after the interval, built as ``dwo_env.tasks`` builds them (clipped to
-      the observation box ``x_bound, v_bound``, float32), rows N.. for the companions; ``target``
-      the commanded well they show (task ``jump``), ``task`` the :data:`dwo_env.tasks.TASKS` code.
-    * Physics and step: ``alpha, p, qe, delta, gamma, mu``, ``h, ch, sh``, the section sub-step
-      ``dh, dch, dsh``, the companion's ``d0, dirc, dirs`` (module docstring); ``(c, s)`` the
-      phase at the interval's start, returned advanced to its end, re-anchored to ``(c0, s0)``
-      when ``period_end`` = 1 (the interval ends a forcing period).
-    * Schedule: ``g`` the global step of the interval's first RK4 step, ``kc`` the control step,
-      ``nsub`` RK4 steps per interval; ``R, ktr, ktot`` as :func:`renorm_slot`. ``jsec`` >= 0
-      samples the section before sub-step ``jsec`` into ``strobe[:, srow]`` (-1: none);
-      ``trow`` >= 0 records every sub-step start into ``traj[:, trow + st]`` (-1: none).
-    * ``x_range`` (2, N): running min and max of x; ``logs`` as in :func:`lanes_kernel`.
-
-    A companion's renormalisation scales its whole ring buffer by the same factor, so the
-    perturbation of the delayed state stays consistent (the distance itself is measured in
-    (x, v) only; with a policy that ignores the delayed state this is exactly the open loop).
-    Called from Python only, so the scalars are plain arguments (no 31-argument limit there).
-    """
-    return njit(cache=True)(_make_control(int(pm), int(qm), bool(lyap)))

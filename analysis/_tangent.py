@@ -17,7 +17,7 @@ from numba import njit
 
 from dwo_env.dynamics import _accel
 
-from ._lanes import renorm_slot
+from dwo_env.probe import renorm_slot
 
 
 @njit(cache=True, inline="always")

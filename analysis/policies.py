@@ -51,8 +51,10 @@ class ControlSettings:
         target = opts.pop("target_well", 1.0)
         if target not in (-1, 1):
             raise ValueError(f"target_well={target!r}: allowed -1 or +1")
+        # init_x = init_v = 0: the diagnostics draw no starts, so the env's default start box
+        # must not bound the observation box
         st = make_settings(task=task, u_max=u_max, control_steps_per_period=control_steps_per_period,
-                           **opts)
+                           init_x=0.0, init_v=0.0, **opts)
         return cls(control_steps_per_period=st.control_steps_per_period, u_max=st.u_max,
                    task=st.task, target_well=float(target), command_periods=st.command_periods,
                    x_bound=st.x_bound, v_bound=st.v_bound)

@@ -3,18 +3,23 @@
 One control step of the controlled oscillator, for ``N`` rows at once, is
 :func:`closed_loop_kernel`'s kernel::
 
-    closed_loop_step(actions, physics, task, state, out)
+    closed_loop_step(actions, physics, task, state, rows, obs)
 
-It clips the normalized actions to [-1, 1], holds the force ``u = u_max*a`` over
-``task.substeps`` RK4 steps (zero-order hold; the RK4 loop of :mod:`dwo_env.dynamics`, rows
-innermost so LLVM vectorises it), then for every row updates the delay ring buffer, writes the
-observation (:func:`_observation_row`, the one place an observation is written), and the
-reward, energy, safety cost and termination status (:func:`dwo_env.tasks.reward_cost_status`).
+in four steps, each an inline helper written once: :func:`_hold` clips the normalized actions
+to [-1, 1] and holds the force ``u = u_max*a``; :func:`_integrate` takes ``task.substeps`` RK4
+steps under that zero-order hold (the RK4 loop of :mod:`dwo_env.dynamics`, rows innermost so
+LLVM vectorises it); :func:`_energies` computes H(x, v); :func:`_finish` updates the delay ring
+buffer and writes, for every row, the observation (:func:`_observation_row`, the one place an
+observation is written), reward, energy, safety cost and termination status
+(:func:`dwo_env.tasks.reward_cost_status`).
 
 * :class:`dwo_env.env.DoubleWellEnv` calls it with N = 1,
 * :class:`dwo_env.vector_env.DoubleWellVectorEnv` with N = ``num_envs``,
+* the closed-loop diagnostics (:func:`analysis._drivers.run_closed`) with 2N rows (references
+  and Lyapunov companions), ``task.terminate = 0`` and the probed variant of step 2
+  (:mod:`dwo_env.probe`: section samples, trajectory, renormalisation between substeps),
 
-so the two agree by construction. With ``task.terminate = 0`` a row that leaves the box or
+so the three agree by construction. With ``task.terminate = 0`` a row that leaves the box or
 overflows keeps integrating (no termination, no penalty), the setting for diagnostics.
 
 Records
@@ -44,6 +49,7 @@ from numba import njit, types
 from numba.experimental import structref
 
 from .dynamics import _batch_loop, _batch_loop_shared_phase, _rk4
+from .probe import integrate_probed
 from .tasks import OBS_DIM, TASKS, _energy, _energy_checked, reward_cost_status
 
 __all__ = [
@@ -60,7 +66,6 @@ __all__ = [
     "closed_loop_kernel",
     "entry_point",
     "observe",
-    "write_observations",
     "energy",
     "reset_rows",
 ]
@@ -279,153 +284,201 @@ def _observation_row(obs, i, task, x, v, c, s, x_delayed, v_delayed, target, x_b
         obs[i, 4] = target
 
 
-def _make_closed_loop(p_mode, q_mode, per_row):
-    # Closure over ints and a bool only: numba compiles them as constants (the power branches
-    # fold away and the shared-physics RK4 loop vectorises) and keys its on-disk cache on them.
-    # p_mode = q_mode = -1: the modes are read from the physics record at run time.
-    def closed_loop_step(actions, physics, task, state, rows, obs):
-        n_rows = state.x.shape[0]
-        tk = task[0]
-        u_max = tk.u_max
-        h = tk.h
-        substeps = tk.substeps
-        command_steps = tk.command_steps
-        code = tk.task
-        x, v, c, s = state.x, state.v, state.c, state.s
-        # 0. refuse non-finite actions before anything moves (the caller raises)
-        bad = 0
+@njit(cache=True, inline="always")
+def _hold(actions, u_max, state, rows):
+    """Steps 0-1 of the closed-loop step: count the non-finite actions (when there is one,
+    nothing moves and the count is returned), else hold ``u = u_max*clip(a, -1, 1)`` in the
+    work space, record it and whether ``a`` was clipped, and keep the state before the step."""
+    n_rows = state.x.shape[0]
+    bad = 0
+    for i in range(n_rows):
+        if not math.isfinite(actions[i]):
+            bad += 1
+    if bad:
+        return bad
+    x, v = state.x, state.v
+    u = state.work_u
+    x_prev = state.work_x_prev
+    v_prev = state.work_v_prev
+    for i in range(n_rows):
+        x_prev[i] = x[i]
+        v_prev[i] = v[i]
+        a = actions[i]
+        rows[i].saturated = a > 1.0 or a < -1.0
+        u[i] = u_max * min(max(a, -1.0), 1.0)
+        rows[i].u = u[i]
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _integrate(physics, state, h, substeps, p_mode, q_mode, per_row):
+    """Step 2: the RK4 substeps under zero-order hold (``state.work_u``) for every row."""
+    x, v, c, s, u = state.x, state.v, state.c, state.s, state.work_u
+    n_rows = x.shape[0]
+    if per_row:
         for i in range(n_rows):
-            if not math.isfinite(actions[i]):
-                bad += 1
-        if bad:
-            return bad, 0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
-        u = state.work_u
-        x_prev = state.work_x_prev
-        v_prev = state.work_v_prev
-        # 1. actions -> held force (Gymnasium's clipping convention)
-        for i in range(n_rows):
-            x_prev[i] = x[i]
-            v_prev[i] = v[i]
-            a = actions[i]
-            rows[i].saturated = a > 1.0 or a < -1.0
-            u[i] = u_max * min(max(a, -1.0), 1.0)
-            rows[i].u = u[i]
-        # 2. RK4 substeps under zero-order hold
-        if per_row:
-            for i in range(n_rows):
-                ph = physics[i]
-                w = ph.omega
-                ch = math.cos(0.5 * w * h)
-                sh = math.sin(0.5 * w * h)
-                xi, vi, ci, si = x[i], v[i], c[i], s[i]
-                for _ in range(substeps):
-                    xi, vi, ci, si = _rk4(xi, vi, ci, si, u[i], h, ch, sh, ph.alpha, ph.p,
-                                          ph.q - 1.0, ph.delta, ph.gamma, ph.mu, ph.p_mode,
-                                          ph.q_mode)
-                x[i] = xi
-                v[i] = vi
-                c[i] = ci
-                s[i] = si
-        else:
-            ph = physics[0]
+            ph = physics[i]
             w = ph.omega
             ch = math.cos(0.5 * w * h)
             sh = math.sin(0.5 * w * h)
-            # rows in lockstep (one forcing phase: reset together, never since) share the
-            # phase rotation, bitwise the same as rotating each row's copy
-            c0 = c[0]
-            s0 = s[0]
-            shared = p_mode >= 0
-            for i in range(n_rows):
-                if c[i] != c0 or s[i] != s0:
-                    shared = False
-                    break
-            if shared:
-                c1, s1 = _batch_loop_shared_phase(x, v, u, c0, s0, h, substeps, ch, sh,
-                                                  ph.alpha, ph.p, ph.q - 1.0, ph.delta,
-                                                  ph.gamma, ph.mu, p_mode, q_mode)
-                for i in range(n_rows):
-                    c[i] = c1
-                    s[i] = s1
-            elif p_mode < 0:  # modes read at run time (generic kernel)
-                _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
-                            ph.delta, ph.gamma, ph.mu, ph.p_mode, ph.q_mode, 0, n_rows)
-            else:
-                _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
-                            ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
-        # 3. the energies, in a pass of their own: with the modes compiled in it vectorises
-        # (sqrt and the division by q are the costliest operations of the task part)
-        H_raw = state.work_energy
-        if per_row or p_mode < 0:
-            for i in range(n_rows):
-                ph = physics[i if per_row else 0]
-                H_raw[i] = _energy(x[i], v[i], ph.delta, ph.gamma, ph.q, ph.q_mode)
-        else:
-            ph = physics[0]
-            delta, gamma, q = ph.delta, ph.gamma, ph.q
-            for i in range(n_rows):
-                H_raw[i] = _energy(x[i], v[i], delta, gamma, q, q_mode)
-        # 4. ring buffer, reward, cost, status, observation
-        # the state's arrays as locals (one field read each, not one per row)
-        k_arr, ring, target_arr, since_flip = state.k, state.ring, state.target, state.since_flip
-        buf_x, buf_v, t0 = state.buf_x, state.buf_v, state.t0
-        m = buf_x.shape[0]
-        n_done = 0
+            xi, vi, ci, si = x[i], v[i], c[i], s[i]
+            for _ in range(substeps):
+                xi, vi, ci, si = _rk4(xi, vi, ci, si, u[i], h, ch, sh, ph.alpha, ph.p,
+                                      ph.q - 1.0, ph.delta, ph.gamma, ph.mu, ph.p_mode,
+                                      ph.q_mode)
+            x[i] = xi
+            v[i] = vi
+            c[i] = ci
+            s[i] = si
+        return
+    ph = physics[0]
+    w = ph.omega
+    ch = math.cos(0.5 * w * h)
+    sh = math.sin(0.5 * w * h)
+    # rows in lockstep (one forcing phase: reset together, never since) share the phase
+    # rotation, bitwise the same as rotating each row's copy
+    c0 = c[0]
+    s0 = s[0]
+    shared = p_mode >= 0
+    for i in range(n_rows):
+        if c[i] != c0 or s[i] != s0:
+            shared = False
+            break
+    if shared:
+        c1, s1 = _batch_loop_shared_phase(x, v, u, c0, s0, h, substeps, ch, sh, ph.alpha,
+                                          ph.p, ph.q - 1.0, ph.delta, ph.gamma, ph.mu,
+                                          p_mode, q_mode)
         for i in range(n_rows):
-            r = i if per_row else 0
-            ph = physics[r]
-            tr = task[r]
-            qm = q_mode if q_mode >= 0 else ph.q_mode
-            k = k_arr[i]
-            # the slot after the current one holds the state one period ago (counters instead
-            # of k % m and k // command_steps: an integer division per row costs as much as
-            # the rest of this loop)
-            j = ring[i] + 1
-            if j == m:
-                j = 0
-            ring[i] = j
-            x_delayed = buf_x[j, i]
-            v_delayed = buf_v[j, i]
-            tg = target_arr[i]
-            tg_new = tg
-            since = since_flip[i] + 1
-            if since == command_steps:
-                since = 0
-                tg_new = -tg
-            since_flip[i] = since
-            target_arr[i] = tg_new
-            xn, vn, H, rew, cost, status = reward_cost_status(
-                tr, x_prev[i], v_prev[i], x[i], v[i], H_raw[i], x_delayed, v_delayed, tg, tg_new,
-                min(max(actions[i], -1.0), 1.0), ph.delta, ph.gamma, ph.q, qm)
-            x[i] = xn
-            v[i] = vn
-            buf_x[j, i] = xn
-            buf_v[j, i] = vn
-            k_arr[i] = k + 1
-            row = rows[i]
-            row.x = xn
-            row.v = vn
-            row.energy = H
-            row.reward = rew
-            row.cost = cost
-            row.status = status
-            row.target = tg_new
-            row.t = t0[i] + (k + 1) * tk.dt
-            row.well = (xn > 0.0) - (xn < 0.0)
-            row.in_well = H < 0.0
-            row.terminated = status != 0
-            row.truncated = k + 1 >= tk.max_steps
-            if row.terminated or row.truncated:
-                n_done += 1
-            _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
-                             tr.x_bound, tr.v_bound)
+            c[i] = c1
+            s[i] = s1
+    elif p_mode < 0:  # modes read at run time (generic kernel)
+        _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
+                    ph.delta, ph.gamma, ph.mu, ph.p_mode, ph.q_mode, 0, n_rows)
+    else:
+        _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
+                    ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
+
+
+@njit(cache=True, inline="always")
+def _energies(physics, state, p_mode, q_mode, per_row):
+    """Step 3: ``H(x, v)`` of every row into ``state.work_energy``, in a pass of its own: with
+    the modes compiled in it vectorises (sqrt and the division by q are the costliest
+    operations of the task part)."""
+    x, v = state.x, state.v
+    H_raw = state.work_energy
+    if per_row or p_mode < 0:
+        for i in range(x.shape[0]):
+            ph = physics[i if per_row else 0]
+            H_raw[i] = _energy(x[i], v[i], ph.delta, ph.gamma, ph.q, ph.q_mode)
+    else:
+        ph = physics[0]
+        delta, gamma, q = ph.delta, ph.gamma, ph.q
+        for i in range(x.shape[0]):
+            H_raw[i] = _energy(x[i], v[i], delta, gamma, q, q_mode)
+
+
+@njit(cache=True, inline="always")
+def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
+    """Step 4: ring buffer, reward, cost, status and observation of every row; returns the
+    number of rows that terminated or were truncated."""
+    tk = task[0]
+    command_steps = tk.command_steps
+    code = tk.task
+    x, v, c, s = state.x, state.v, state.c, state.s
+    x_prev, v_prev, H_raw = state.work_x_prev, state.work_v_prev, state.work_energy
+    # the state's arrays as locals (one field read each, not one per row)
+    k_arr, ring, target_arr, since_flip = state.k, state.ring, state.target, state.since_flip
+    buf_x, buf_v, t0 = state.buf_x, state.buf_v, state.t0
+    m = buf_x.shape[0]
+    n_done = 0
+    for i in range(x.shape[0]):
+        r = i if per_row else 0
+        ph = physics[r]
+        tr = task[r]
+        qm = q_mode if q_mode >= 0 else ph.q_mode
+        k = k_arr[i]
+        # the slot after the current one holds the state one period ago (counters instead
+        # of k % m and k // command_steps: an integer division per row costs as much as
+        # the rest of this loop)
+        j = ring[i] + 1
+        if j == m:
+            j = 0
+        ring[i] = j
+        x_delayed = buf_x[j, i]
+        v_delayed = buf_v[j, i]
+        tg = target_arr[i]
+        tg_new = tg
+        since = since_flip[i] + 1
+        if since == command_steps:
+            since = 0
+            tg_new = -tg
+        since_flip[i] = since
+        target_arr[i] = tg_new
+        xn, vn, H, rew, cost, status = reward_cost_status(
+            tr, x_prev[i], v_prev[i], x[i], v[i], H_raw[i], x_delayed, v_delayed, tg, tg_new,
+            min(max(actions[i], -1.0), 1.0), ph.delta, ph.gamma, ph.q, qm)
+        x[i] = xn
+        v[i] = vn
+        buf_x[j, i] = xn
+        buf_v[j, i] = vn
+        k_arr[i] = k + 1
+        row = rows[i]
+        row.x = xn
+        row.v = vn
+        row.energy = H
+        row.reward = rew
+        row.cost = cost
+        row.status = status
+        row.target = tg_new
+        row.t = t0[i] + (k + 1) * tk.dt
+        row.well = (xn > 0.0) - (xn < 0.0)
+        row.in_well = H < 0.0
+        row.terminated = status != 0
+        row.truncated = k + 1 >= tk.max_steps
+        if row.terminated or row.truncated:
+            n_done += 1
+        _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
+                         tr.x_bound, tr.v_bound)
+    return n_done
+
+
+def _make_closed_loop(p_mode, q_mode, per_row, probed):
+    # Closure over ints and bools only: numba compiles them as constants (the power branches
+    # fold away and the shared-physics RK4 loop vectorises) and keys its on-disk cache on them.
+    # p_mode = q_mode = -1: the modes are read from the physics record at run time.
+    # The steps are the inline helpers above; the probed kernel differs in step 2 only.
+    if probed:
+        def closed_loop_probed_step(actions, physics, task, state, rows, obs, probe):
+            tk = task[0]
+            bad = _hold(actions, tk.u_max, state, rows)
+            if bad:
+                return bad, 0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
+            ph = physics[0]
+            if p_mode >= 0:
+                integrate_probed(state, probe, ph, tk.h, tk.substeps, p_mode, q_mode)
+            else:
+                integrate_probed(state, probe, ph, tk.h, tk.substeps, ph.p_mode, ph.q_mode)
+            _energies(physics, state, p_mode, q_mode, False)
+            n_done = _finish(actions, physics, task, state, rows, obs, q_mode, False)
+            r0 = rows[0]
+            return 0, n_done, r0.reward, r0.energy, r0.cost, r0.status, r0.target, r0.x, r0.v
+        return closed_loop_probed_step
+
+    def closed_loop_step(actions, physics, task, state, rows, obs):
+        tk = task[0]
+        bad = _hold(actions, tk.u_max, state, rows)
+        if bad:
+            return bad, 0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
+        _integrate(physics, state, tk.h, tk.substeps, p_mode, q_mode, per_row)
+        _energies(physics, state, p_mode, q_mode, per_row)
+        n_done = _finish(actions, physics, task, state, rows, obs, q_mode, per_row)
         r0 = rows[0]
         return 0, n_done, r0.reward, r0.energy, r0.cost, r0.status, r0.target, r0.x, r0.v
     return closed_loop_step
 
 
-def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False):
-    """The compiled ``closed_loop_step(actions, physics, task, state, out)`` kernel.
+def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False, probed: bool = False):
+    """The compiled ``closed_loop_step(actions, physics, task, state, rows, obs)`` kernel.
 
     ``p_mode, q_mode`` (:func:`dwo_env.dynamics.power_mode` of p and q - 1) are compiled in as
     constants: the RK4 loop over the rows then has no power branches and vectorises (SIMD).
@@ -443,19 +496,27 @@ def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False):
     and row 0's results (the single env reads them from the return value: one tuple instead
     of a read of the structured row, ~1.5 us less per step).
 
+    ``probed``: the closed-loop diagnostics' kernel, ``closed_loop_probed_step(actions, physics,
+    task, state, rows, obs, probe)`` with a :class:`dwo_env.probe.Probe`: the same steps with
+    the probe's records between the RK4 substeps (section, trajectory, x extremes, Lyapunov
+    renormalisation) and the phase re-anchored at period ends; rows in lockstep, one
+    physics row (see :mod:`dwo_env.probe`).
+
     Mode pairs outside :data:`dwo_env.dynamics.SPECIALISED_MODES` (and every ``per_row``
     kernel) share one generic kernel that reads the modes from ``physics`` at run time.
     """
     from .dynamics import SPECIALISED_MODES
 
+    if per_row and probed:
+        raise ValueError("a probed kernel takes one physics row (per_row=False)")
     if per_row or (int(p_mode), int(q_mode)) not in SPECIALISED_MODES:
-        return _compiled_closed_loop(-1, -1, bool(per_row))
-    return _compiled_closed_loop(int(p_mode), int(q_mode), False)
+        return _compiled_closed_loop(-1, -1, bool(per_row), bool(probed))
+    return _compiled_closed_loop(int(p_mode), int(q_mode), False, bool(probed))
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled_closed_loop(p_mode: int, q_mode: int, per_row: bool):
-    return njit(cache=True)(_make_closed_loop(p_mode, q_mode, per_row))
+def _compiled_closed_loop(p_mode: int, q_mode: int, per_row: bool, probed: bool):
+    return njit(cache=True)(_make_closed_loop(p_mode, q_mode, per_row, probed))
 
 
 def entry_point(kernel, *args):
@@ -489,15 +550,6 @@ def observe(task, state, obs, per_row):
         _observation_row(obs, i, tr.task, state.x[i], state.v[i], state.c[i], state.s[i],
                          state.buf_x[j, i], state.buf_v[j, i], state.target[i], tr.x_bound,
                          tr.v_bound)
-
-
-@njit(cache=True)
-def write_observations(task, x, v, c, s, x_delayed, v_delayed, target, x_bound, v_bound, obs):
-    """Fill observation rows from arrays (the closed-loop diagnostics' start), with
-    :func:`_observation_row` like the step kernel; ``task`` is the TASKS code."""
-    for i in range(x.shape[0]):
-        _observation_row(obs, i, task, x[i], v[i], c[i], s[i], x_delayed[i], v_delayed[i],
-                         target[i], x_bound, v_bound)
 
 
 @njit(cache=True)

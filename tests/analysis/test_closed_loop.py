@@ -55,9 +55,30 @@ def _env_rollout(mu, n_steps, policy, task="suppress", **kw):
     return np.array(xs), np.array(vs), np.array(us), np.array(obss)
 
 
+def test_first_period_is_the_env_step_kernel_bitwise():
+    """The diagnostics run the env's step kernel: until the first period end (where they
+    re-anchor the forcing phase) their trajectory, forces and observations are the env's bit
+    for bit. (The RK4 step is T/steps_per_period there and dt/substeps in the env: the same
+    float when substeps is a power of two, 8 here; with 10 they may differ in the last bit.)"""
+    seen = []
+
+    def pol(obs):
+        seen.append(np.array(obs, copy=True))
+        return feedback(obs)
+
+    xs, vs, us, env_obs = _env_rollout(0.24, 20, from_callable(feedback), substeps=8)
+    o = orbit(PAPER.replace(mu=0.24), 0.45, 0.1, 0, 1, steps_per_period=160, every=8,
+              policy=from_callable(pol))
+    assert np.array_equal(o.x, xs) and np.array_equal(o.v, vs)
+    assert np.array_equal(o.u[:-1], us)
+    assert np.array_equal(np.concatenate(seen), env_obs[:20])
+    assert np.any(np.abs(us) == 0.1)  # the policy saturates: clipping is exercised
+
+
 @pytest.mark.parametrize("mu,periods", [(0.24, 5), (0.05, 60)])
 def test_closed_loop_trajectory_matches_the_env(mu, periods):
-    # chaotic: the phase conventions differ by rounding (~1e-15), amplified by chaos, so a
+    # after the first period the phase conventions differ by rounding (~1e-15: the diagnostics
+    # re-anchor the phase at every period end, the env rotates on), amplified by chaos, so a
     # short horizon; regular: a long one
     pol = from_callable(feedback)
     xs, vs, us, _ = _env_rollout(mu, periods * 20, pol)
@@ -66,6 +87,17 @@ def test_closed_loop_trajectory_matches_the_env(mu, periods):
     assert np.max(np.abs(o.v - vs)) < 1e-12
     assert np.array_equal(o.u[:-1], us)
     assert np.any(np.abs(us) == 0.1)  # the policy saturates: clipping is exercised
+
+
+def test_diagnostics_do_not_stop_a_trajectory_that_leaves_the_box():
+    """The env ends an episode out of its box; the diagnostics (terminate = 0) integrate on,
+    exactly as the open-loop lanes do with u = 0."""
+    P = PAPER.replace(mu=0.24)
+    opts = {"x_bound": 0.5, "v_bound": 0.5}
+    closed = poincare_section(P, 1.2, 0.0, 0, 30, policy=zero_policy, task_options=opts)
+    open_ = poincare_section(P, 1.2, 0.0, 0, 30)
+    assert np.max(np.abs(closed.x)) > 0.5  # outside the observation box
+    assert np.array_equal(closed.x, open_.x) and np.array_equal(closed.v, open_.v)
 
 
 def test_jump_task_observations_match_the_env():

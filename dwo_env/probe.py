@@ -1,0 +1,221 @@
+"""What the chaos diagnostics record inside a control step: the probe of the closed-loop kernel.
+
+The closed-loop diagnostics (:func:`analysis._drivers.run_closed`) run the env's own step
+kernel, :func:`dwo_env.core.closed_loop_kernel` with ``probed=True``, on ``2N`` rows (N
+reference trajectories, then their N companions for the Lyapunov exponent) with
+``task.terminate = 0``. The probed kernel differs from the env's in its RK4 loop only: between
+the RK4 substeps of a control interval it records, into the arrays of a :class:`Probe`,
+
+* the Poincare section sample (a sub-step ``dh`` after a grid point, not committed),
+* the trajectory of the reference rows at every RK4 grid point,
+* the running extremes of x,
+* the two-trajectory (Benettin/Wolf) renormalisation of each companion row: after global
+  RK4 step ``g`` when :func:`renorm_slot` says so, with the companion's delay ring buffer pulled
+  toward the reference's by the same factor (the perturbation of the delayed state stays
+  consistent; with a policy that ignores it, this is exactly the open loop),
+
+and it re-anchors the forcing phase at every period end, ``(cos, sin) = (anchor_c, anchor_s)``
+(the open-loop lanes' convention, so a closed loop with u = 0 is bitwise the open loop; the env
+rotates on and differs from it by rounding, ~1e-15 per period). The clipping, the zero-order
+hold, the ring buffer, the observation, reward and energy are the env kernel's own code.
+
+The schedule follows from the state's step counter: control step ``kc = state.k[0]`` (all rows
+in lockstep) of ``m = state.buf_x.shape[0]`` per forcing period; global RK4 step ``g = kc *
+substeps + st``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .dynamics import _rk4, _rotate
+
+__all__ = ["Probe", "new_probe", "renorm_slot", "renorm"]
+
+
+class Probe(NamedTuple):
+    """Arrays the probed step kernel fills, and the schedule it follows (see module docstring)."""
+
+    n_ref: int            #: reference rows 0..n_ref-1; companions n_ref..2*n_ref-1 (if lyap)
+    lyap: bool            #: renormalise the companions and record ln(d/d0)
+    transient: int        #: forcing periods before the averaging window
+    section_interval: int  #: control interval (within a period) holding the section ...
+    section_step: int     #: ... after this many of its RK4 substeps ...
+    dh: float             #: ... plus this sub-step (0 <= dh < h)
+    dch: float            #: (cos, sin)(omega*dh/2)
+    dsh: float
+    anchor_c: float       #: forcing phase re-anchored at every period end
+    anchor_s: float
+    renorm_every: int     #: RK4 steps between renormalisations (R of renorm_slot)
+    transient_steps: int  #: RK4 steps of the transient (ktr)
+    total_steps: int      #: all RK4 steps of the run (ktot)
+    d0: float             #: companion distance
+    dirc: float           #: restart direction of a collapsed companion
+    dirs: float
+    logs: np.ndarray      #: (n_logs, n_ref) recorded ln(d/d0)
+    strobe_x: np.ndarray  #: (n_strobe, n_ref) section samples of periods transient + row
+    strobe_v: np.ndarray
+    x_min: np.ndarray     #: (n_ref,) extremes of x over the averaging window
+    x_max: np.ndarray
+    record: bool          #: record the reference rows at every RK4 grid point ...
+    traj_x: np.ndarray    #: ... into (n_rec, n_ref), from the transient's end on
+    traj_v: np.ndarray
+    scale: np.ndarray     #: (n_ref,) work space: the renormalisation factors
+
+
+def new_probe(n_ref: int, *, lyap: bool, transient: int, periods: int, steps_per_period: int,
+              substeps: int, renorm_every: int, n_logs: int, d0: float, dirc: float, dirs: float,
+              n_strobe: int, section_step: int, dh: float, omega: float, record: bool,
+              anchor: float = 0.0) -> Probe:
+    """A :class:`Probe` with zeroed outputs; the section lies ``section_step`` RK4 steps plus
+    ``dh`` after each period start (``section_step`` < ``steps_per_period``)."""
+    sec_interval, sec_step = divmod(int(section_step), int(substeps))
+    n_rec = periods * steps_per_period + 1 if record else 0
+    empty = np.zeros((n_rec, n_ref))
+    return Probe(
+        n_ref=int(n_ref), lyap=bool(lyap), transient=int(transient),
+        section_interval=sec_interval, section_step=sec_step, dh=float(dh),
+        dch=math.cos(0.5 * omega * dh), dsh=math.sin(0.5 * omega * dh),
+        anchor_c=math.cos(anchor), anchor_s=math.sin(anchor),
+        renorm_every=int(renorm_every), transient_steps=int(transient * steps_per_period),
+        total_steps=int((transient + periods) * steps_per_period), d0=float(d0),
+        dirc=float(dirc), dirs=float(dirs),
+        logs=np.zeros((n_logs if lyap else 0, n_ref)),
+        strobe_x=np.zeros((n_strobe, n_ref)), strobe_v=np.zeros((n_strobe, n_ref)),
+        x_min=np.full(n_ref, math.inf), x_max=np.full(n_ref, -math.inf),
+        record=bool(record), traj_x=empty, traj_v=empty.copy(), scale=np.empty(n_ref))
+
+
+@njit(cache=True, inline="always")
+def renorm_slot(g, R, ktr, ktot):
+    """Renormalisation after global step ``g``: -2 none, -1 not recorded, j >= 0 into ``logs[j]``.
+
+    ``R``: steps between renormalisations; ``ktr``: transient steps; ``ktot``: all steps. Every
+    ``R`` steps during the transient (aligns the perturbation, not recorded), once at its end,
+    then every ``R`` steps of the averaging window and at its end (recorded).
+    """
+    if g <= ktr:
+        if g % R == 0 or g == ktr:
+            return -1
+        return -2
+    a = g - ktr
+    if a % R == 0 or g == ktot:
+        return (a - 1) // R
+    return -2
+
+
+@njit(cache=True)
+def renorm(x, v, xp, vp, logs, slot, d0, dirc, dirs, scale):
+    """Renormalise every companion ``(xp, vp)`` to distance ``d0`` from its reference ``(x, v)``.
+
+    Records ``ln(d/d0)`` into ``logs[slot]`` when ``slot >= 0``; ``scale[i]`` gets the factor
+    used. A distance that collapsed to exactly 0 (finite-time convergence, possible for p < 1)
+    records ``-inf`` and restarts the companion along ``(dirc, dirs)`` (factor 0); a non-finite
+    one records NaN and restarts it likewise.
+    """
+    for i in range(x.shape[0]):
+        dx = xp[i] - x[i]
+        dv = vp[i] - v[i]
+        d = math.sqrt(dx * dx + dv * dv)
+        if slot >= 0:
+            logs[slot, i] = math.log(d / d0)
+        if d > 0.0 and d < math.inf:
+            f = d0 / d
+            xp[i] = x[i] + f * dx
+            vp[i] = v[i] + f * dv
+            scale[i] = f
+        else:
+            xp[i] = x[i] + d0 * dirc
+            vp[i] = v[i] + d0 * dirs
+            scale[i] = 0.0
+
+
+@njit(cache=True)
+def _scale_ring(buf_x, buf_v, n_ref, scale):
+    """Companion columns ``n_ref + i`` of the ring buffers pulled toward the reference's
+    (column ``i``) by the renormalisation factors."""
+    for j in range(buf_x.shape[0]):
+        for i in range(n_ref):
+            f = scale[i]
+            buf_x[j, n_ref + i] = buf_x[j, i] + f * (buf_x[j, n_ref + i] - buf_x[j, i])
+            buf_v[j, n_ref + i] = buf_v[j, i] + f * (buf_v[j, n_ref + i] - buf_v[j, i])
+
+
+@njit(cache=True, inline="always")
+def integrate_probed(state, probe, ph, h, substeps, pm, qm):
+    """The RK4 substeps of one control interval for rows in lockstep, with the probe's records
+    (module docstring); ``state.work_u`` holds the forces. ``ph``: the physics row, ``pm, qm``
+    its power modes (constants in the compiled kernel)."""
+    x, v, c, s, u = state.x, state.v, state.c, state.s, state.work_u
+    buf_x, buf_v = state.buf_x, state.buf_v
+    n_rows = x.shape[0]
+    n_ref = probe.n_ref
+    alpha, p, qe, delta, gamma, mu = ph.alpha, ph.p, ph.q - 1.0, ph.delta, ph.gamma, ph.mu
+    w = ph.omega
+    ch = math.cos(0.5 * w * h)
+    sh = math.sin(0.5 * w * h)
+    kc = state.k[0]
+    m = buf_x.shape[0]
+    per = kc // m
+    kin = kc - per * m
+    row = per - probe.transient
+    x_min, x_max = probe.x_min, probe.x_max
+    if row == 0 and kin == 0:  # the averaging window starts: its extremes only
+        for i in range(n_ref):
+            x_min[i] = math.inf
+            x_max[i] = -math.inf
+    jsec = -1
+    if kin == probe.section_interval and row >= 0 and row < probe.strobe_x.shape[0]:
+        jsec = probe.section_step
+    trow = -1
+    if probe.record and row >= 0:
+        trow = (row * m + kin) * substeps
+    dh, dch, dsh = probe.dh, probe.dch, probe.dsh
+    g = kc * substeps
+    cs = c[0]
+    ss = s[0]
+    for st in range(substeps):
+        if st == jsec:
+            for i in range(n_ref):
+                if dh > 0.0:
+                    xs, vs, _, _ = _rk4(x[i], v[i], cs, ss, u[i], dh, dch, dsh,
+                                        alpha, p, qe, delta, gamma, mu, pm, qm)
+                else:
+                    xs = x[i]
+                    vs = v[i]
+                probe.strobe_x[row, i] = xs
+                probe.strobe_v[row, i] = vs
+        if trow >= 0:
+            for i in range(n_ref):
+                probe.traj_x[trow + st, i] = x[i]
+                probe.traj_v[trow + st, i] = v[i]
+        for i in range(n_ref):
+            xi, vi, _, _ = _rk4(x[i], v[i], cs, ss, u[i], h, ch, sh,
+                                alpha, p, qe, delta, gamma, mu, pm, qm)
+            x[i] = xi
+            v[i] = vi
+            x_min[i] = min(x_min[i], xi)
+            x_max[i] = max(x_max[i], xi)
+        for i in range(n_ref, n_rows):
+            xi, vi, _, _ = _rk4(x[i], v[i], cs, ss, u[i], h, ch, sh,
+                                alpha, p, qe, delta, gamma, mu, pm, qm)
+            x[i] = xi
+            v[i] = vi
+        cs, ss = _rotate(cs, ss, ch, sh)
+        g += 1
+        if probe.lyap:
+            slot = renorm_slot(g, probe.renorm_every, probe.transient_steps, probe.total_steps)
+            if slot > -2:
+                renorm(x[:n_ref], v[:n_ref], x[n_ref:], v[n_ref:], probe.logs, slot, probe.d0,
+                       probe.dirc, probe.dirs, probe.scale)
+                _scale_ring(buf_x, buf_v, n_ref, probe.scale)
+    if kin == m - 1:  # a period ends: the phase re-anchored exactly
+        cs = probe.anchor_c
+        ss = probe.anchor_s
+    for i in range(n_rows):
+        c[i] = cs
+        s[i] = ss
