@@ -3,7 +3,7 @@
     python benchmarks/bench_env.py [--repeats 7] [--quick]
 
 Rows: single-env ``step`` of DoubleWell-v0 vs Gymnasium's Pendulum-v1 (both through ``gym.make``
-with its default wrappers, same loop, same pre-drawn actions); the native vector env's env-steps/s
+with its default wrappers, same loop, pre-drawn actions, timed in alternating blocks); the native vector env's env-steps/s
 at N = 16, 256, 4096 vs ``gym.make_vec(..., vectorization_mode="sync")`` of DoubleWell-v0, vs
 EnvPool's Pendulum-v1 (when EnvPool is installed), vs a bare batched RK4 kernel written here (the
 ceiling, below) and, for information, vs the project's own batched kernel
@@ -43,25 +43,35 @@ def _median_time(fn, repeats):
     return float(np.median(ts))
 
 
-def single_env_step_us(env_id, n_steps, repeats, **kw):
+def paired_single_step_us(n_steps, repeats):
+    """``(DoubleWell-v0 us, Pendulum-v1 us, median ratio)`` per step, both through ``gym.make``,
+    timed in alternating blocks of ``n_steps`` (``repeats`` pairs): the noise of the shared
+    cores hits both alike, and the ratio is the median of the per-pair ratios."""
     import gymnasium as gym
 
-    env = gym.make(env_id, **kw)
-    env.reset(seed=0)
-    acts = np.random.default_rng(0).uniform(-1, 1, size=(n_steps, 1)).astype(np.float32)
-    if env_id == "Pendulum-v1":
-        acts *= 2.0
-    step = env.step
-    reset = env.reset
+    rng = np.random.default_rng(0)
+    runs = {}
+    for env_id, scale in (("DoubleWell-v0", 1.0), ("Pendulum-v1", 2.0)):
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        acts = (scale * rng.uniform(-1, 1, size=(n_steps, 1))).astype(np.float32)
 
-    def run():
-        for a in acts:
-            _, _, term, trunc, _ = step(a)
-            if term or trunc:
-                reset()
+        def run(step=env.step, reset=env.reset, acts=acts):
+            for a in acts:
+                _, _, term, trunc, _ = step(a)
+                if term or trunc:
+                    reset()
 
-    run()  # warm-up (compilation, passive checker)
-    return _median_time(run, repeats) / n_steps * 1e6
+        run()  # warm-up (compilation, passive checker)
+        runs[env_id] = run
+    t_dw, t_pe = [], []
+    for _ in range(repeats):
+        for env_id, ts in (("DoubleWell-v0", t_dw), ("Pendulum-v1", t_pe)):
+            t0 = time.perf_counter()
+            runs[env_id]()
+            ts.append(time.perf_counter() - t0)
+    ratio = float(np.median(np.array(t_dw) / np.array(t_pe)))
+    return float(np.median(t_dw)) / n_steps * 1e6, float(np.median(t_pe)) / n_steps * 1e6, ratio
 
 
 def render_fps(n_frames, repeats):
@@ -355,11 +365,9 @@ def main(argv=None):
     st = DoubleWellVectorEnv(1).settings  # the env's defaults: physics, substeps, h, u_max
     _check_bare(st)
     rows = []
-    t_dw = single_env_step_us("DoubleWell-v0", 20000 // q, R)
-    t_pe = single_env_step_us("Pendulum-v1", 20000 // q, R)
-    r_single = t_dw / t_pe
+    t_dw, t_pe, r_single = paired_single_step_us(2000 // q, 10 * R)
     rows.append(("single env step (us)", "DoubleWell-v0", f"{t_dw:.2f}", "Pendulum-v1", f"{t_pe:.2f}",
-                 f"{r_single:.2f}x time (target <= 0.25)"))
+                 f"{r_single:.2f}x time (target <= 0.25; paired)"))
     fps = render_fps(max(20, 300 // q), max(3, R // 2))
     rows.append(("render rgb_array (frames/s)", "DoubleWell-v0 step+render", f"{fps:.0f}",
                  "target", "30", f"{fps / 30:.1f}x target (>= 1)"))

@@ -193,8 +193,10 @@ class DoubleWellEnv(gym.Env):
         # from the record (per_row) instead of compiling them in
         kernel = core.closed_loop_kernel(self._physics["p_mode"][0], self._physics["q_mode"][0],
                                          per_row=bool(self.settings.randomize))
-        self._step_kernel = core.entry_point(kernel, self._action, self._physics, self._task,
-                                             self._state_handle, *self._out)
+        self._kernel_args = (self._action, self._physics, self._task, self._state_handle,
+                             *self._out)
+        self._step_kernel = core.entry_point(kernel, *self._kernel_args)
+        self._obs_row = self._out.obs[0]  # the kernel writes row 0 of the observation array
 
     def _set_params(self, params: OscillatorParams):
         """Write ``params`` into the kernel's records (at init, and at each reset when randomized)."""
@@ -211,10 +213,9 @@ class DoubleWellEnv(gym.Env):
 
     def _info(self, x, v, u, sat, H, target):
         info = {"t": self._t0 + self._k * self.dt, "x": x, "v": v, "u": u, "saturated": sat,
-                "energy": H, "well": (x > 0) - (x < 0), "in_well": H < 0.0}
+                "energy": H, "well": (x > 0) - (x < 0), "in_well": H < 0.0, **self._melnikov}
         if self._jump:
             info["target_well"] = int(target)
-        info.update(self._melnikov)
         return info
 
     # ------------------------------------------------------------------ gym API
@@ -266,10 +267,8 @@ class DoubleWellEnv(gym.Env):
         else:
             a, u, sat = check_action(action, self.u_max)
         self._action[0] = a
-        rows, obs = self._out
-        _, _, r, H, cost, status, target, x, v = self._step_kernel(
-            self._action, self._physics, self._task, self._state_handle, rows, obs)
-        obs = obs[0].copy()
+        _, _, r, H, cost, status, target, x, v = self._step_kernel(*self._kernel_args)
+        obs = self._obs_row.copy()
         if self._pobs is not None:
             obs = np.concatenate([obs, self._pobs])
         self._x = x
@@ -315,7 +314,9 @@ class DoubleWellEnv(gym.Env):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_renderer"] = None
-        del state["_state_handle"], state["_step_kernel"]  # numba objects: rebuilt on load
+        # numba objects and views of the output arrays: rebuilt on load
+        for name in ("_state_handle", "_step_kernel", "_kernel_args", "_obs_row"):
+            del state[name]
         return state
 
     def __setstate__(self, state):
