@@ -5,8 +5,8 @@ One control step of the controlled oscillator, for ``N`` rows at once, is
 
     closed_loop_step(actions, physics, task, state, rows, obs)
 
-in four steps, each an inline helper written once: :func:`_hold` clips the normalized actions
-to [-1, 1] and holds the force ``u = u_max*a``; :func:`_integrate` takes ``task.substeps`` RK4
+in four steps, each a helper written once: :func:`_hold` clips the normalized actions
+to [-1, 1] and holds the force ``u = u_max*a``; step 2, written in the kernel factory, takes ``task.substeps`` RK4
 steps under that zero-order hold (the RK4 loop of :mod:`dwo_env.dynamics`, rows innermost so
 LLVM vectorises it); :func:`_energies` computes H(x, v); :func:`_finish` updates the delay ring
 buffer and writes, for every row, the observation (:func:`_observation_row`, the one place an
@@ -284,7 +284,7 @@ def _observation_row(obs, i, task, x, v, c, s, x_delayed, v_delayed, target, x_b
         obs[i, 4] = target
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _hold(actions, u_max, state, rows):
     """Steps 0-1 of the closed-loop step: count the non-finite actions (when there is one,
     nothing moves and the count is returned), else hold ``u = u_max*clip(a, -1, 1)`` in the
@@ -311,55 +311,6 @@ def _hold(actions, u_max, state, rows):
 
 
 @njit(cache=True, inline="always")
-def _integrate(physics, state, h, substeps, p_mode, q_mode, per_row):
-    """Step 2: the RK4 substeps under zero-order hold (``state.work_u``) for every row."""
-    x, v, c, s, u = state.x, state.v, state.c, state.s, state.work_u
-    n_rows = x.shape[0]
-    if per_row:
-        for i in range(n_rows):
-            ph = physics[i]
-            w = ph.omega
-            ch = math.cos(0.5 * w * h)
-            sh = math.sin(0.5 * w * h)
-            xi, vi, ci, si = x[i], v[i], c[i], s[i]
-            for _ in range(substeps):
-                xi, vi, ci, si = _rk4(xi, vi, ci, si, u[i], h, ch, sh, ph.alpha, ph.p,
-                                      ph.q - 1.0, ph.delta, ph.gamma, ph.mu, ph.p_mode,
-                                      ph.q_mode)
-            x[i] = xi
-            v[i] = vi
-            c[i] = ci
-            s[i] = si
-        return
-    ph = physics[0]
-    w = ph.omega
-    ch = math.cos(0.5 * w * h)
-    sh = math.sin(0.5 * w * h)
-    # rows in lockstep (one forcing phase: reset together, never since) share the phase
-    # rotation, bitwise the same as rotating each row's copy
-    c0 = c[0]
-    s0 = s[0]
-    shared = p_mode >= 0
-    for i in range(n_rows):
-        if c[i] != c0 or s[i] != s0:
-            shared = False
-            break
-    if shared:
-        c1, s1 = _batch_loop_shared_phase(x, v, u, c0, s0, h, substeps, ch, sh, ph.alpha,
-                                          ph.p, ph.q - 1.0, ph.delta, ph.gamma, ph.mu,
-                                          p_mode, q_mode)
-        for i in range(n_rows):
-            c[i] = c1
-            s[i] = s1
-    elif p_mode < 0:  # modes read at run time (generic kernel)
-        _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
-                    ph.delta, ph.gamma, ph.mu, ph.p_mode, ph.q_mode, 0, n_rows)
-    else:
-        _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
-                    ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
-
-
-@njit(cache=True, inline="always")
 def _energies(physics, state, p_mode, q_mode, per_row):
     """Step 3: ``H(x, v)`` of every row into ``state.work_energy``, in a pass of its own: with
     the modes compiled in it vectorises (sqrt and the division by q are the costliest
@@ -377,7 +328,7 @@ def _energies(physics, state, p_mode, q_mode, per_row):
             H_raw[i] = _energy(x[i], v[i], delta, gamma, q, q_mode)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
     """Step 4: ring buffer, reward, cost, status and observation of every row; returns the
     number of rows that terminated or were truncated."""
@@ -446,7 +397,9 @@ def _make_closed_loop(p_mode, q_mode, per_row, probed):
     # Closure over ints and bools only: numba compiles them as constants (the power branches
     # fold away and the shared-physics RK4 loop vectorises) and keys its on-disk cache on them.
     # p_mode = q_mode = -1: the modes are read from the physics record at run time.
-    # The steps are the inline helpers above; the probed kernel differs in step 2 only.
+    # Steps 1, 3 and 4 are the helpers above (3 inlined: the modes must be constants there for
+    # SIMD; 1 and 4 plain calls, compiled once for every mode pair); the probed kernel differs
+    # in step 2 only.
     if probed:
         def closed_loop_probed_step(actions, physics, task, state, rows, obs, probe):
             tk = task[0]
@@ -469,7 +422,57 @@ def _make_closed_loop(p_mode, q_mode, per_row, probed):
         bad = _hold(actions, tk.u_max, state, rows)
         if bad:
             return bad, 0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
-        _integrate(physics, state, tk.h, tk.substeps, p_mode, q_mode, per_row)
+        # 2. RK4 substeps under zero-order hold, written here: the branches are on the closure's
+        # constants, which numba prunes before it inlines the RK4 loops (an inline helper
+        # holding all three forms doubled the cold compile time)
+        h = tk.h
+        substeps = tk.substeps
+        x, v, c, s, u = state.x, state.v, state.c, state.s, state.work_u
+        n_rows = x.shape[0]
+        if per_row:
+            for i in range(n_rows):
+                ph = physics[i]
+                w = ph.omega
+                ch = math.cos(0.5 * w * h)
+                sh = math.sin(0.5 * w * h)
+                xi, vi, ci, si = x[i], v[i], c[i], s[i]
+                for _ in range(substeps):
+                    xi, vi, ci, si = _rk4(xi, vi, ci, si, u[i], h, ch, sh, ph.alpha, ph.p,
+                                          ph.q - 1.0, ph.delta, ph.gamma, ph.mu, ph.p_mode,
+                                          ph.q_mode)
+                x[i] = xi
+                v[i] = vi
+                c[i] = ci
+                s[i] = si
+        elif p_mode < 0:  # one physics row, modes read at run time (generic kernel)
+            ph = physics[0]
+            ch = math.cos(0.5 * ph.omega * h)
+            sh = math.sin(0.5 * ph.omega * h)
+            _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
+                        ph.delta, ph.gamma, ph.mu, ph.p_mode, ph.q_mode, 0, n_rows)
+        else:
+            ph = physics[0]
+            ch = math.cos(0.5 * ph.omega * h)
+            sh = math.sin(0.5 * ph.omega * h)
+            # rows in lockstep (one forcing phase: reset together, never since) share the
+            # phase rotation, bitwise the same as rotating each row's copy
+            c0 = c[0]
+            s0 = s[0]
+            shared = True
+            for i in range(n_rows):
+                if c[i] != c0 or s[i] != s0:
+                    shared = False
+                    break
+            if shared:
+                c1, s1 = _batch_loop_shared_phase(x, v, u, c0, s0, h, substeps, ch, sh,
+                                                  ph.alpha, ph.p, ph.q - 1.0, ph.delta,
+                                                  ph.gamma, ph.mu, p_mode, q_mode)
+                for i in range(n_rows):
+                    c[i] = c1
+                    s[i] = s1
+            else:
+                _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
+                            ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
         _energies(physics, state, p_mode, q_mode, per_row)
         n_done = _finish(actions, physics, task, state, rows, obs, q_mode, per_row)
         r0 = rows[0]

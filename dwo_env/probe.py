@@ -145,6 +145,24 @@ def _scale_ring(buf_x, buf_v, n_ref, scale):
             buf_v[j, n_ref + i] = buf_v[j, i] + f * (buf_v[j, n_ref + i] - buf_v[j, i])
 
 
+@njit(cache=True)
+def _section_sample(x, v, u, c, s, probe, row, ph, pm, qm):
+    """The section samples of the reference rows into ``probe.strobe_x/v[row]``: the state a
+    sub-step ``probe.dh`` on from the grid point (not committed; the grid point itself when
+    ``dh = 0``); the same ``_rk4`` operations, so a sample at ``dh = h`` is bitwise the next
+    grid point. Once per period: the power modes ``pm, qm`` are run-time values here."""
+    dh = probe.dh
+    for i in range(probe.n_ref):
+        if dh > 0.0:
+            xs, vs, _, _ = _rk4(x[i], v[i], c, s, u[i], dh, probe.dch, probe.dsh, ph.alpha, ph.p,
+                                ph.q - 1.0, ph.delta, ph.gamma, ph.mu, pm, qm)
+        else:
+            xs = x[i]
+            vs = v[i]
+        probe.strobe_x[row, i] = xs
+        probe.strobe_v[row, i] = vs
+
+
 @njit(cache=True, inline="always")
 def integrate_probed(state, probe, ph, h, substeps, pm, qm):
     """The RK4 substeps of one control interval for rows in lockstep, with the probe's records
@@ -174,37 +192,26 @@ def integrate_probed(state, probe, ph, h, substeps, pm, qm):
     trow = -1
     if probe.record and row >= 0:
         trow = (row * m + kin) * substeps
-    dh, dch, dsh = probe.dh, probe.dch, probe.dsh
     g = kc * substeps
     cs = c[0]
     ss = s[0]
     for st in range(substeps):
         if st == jsec:
-            for i in range(n_ref):
-                if dh > 0.0:
-                    xs, vs, _, _ = _rk4(x[i], v[i], cs, ss, u[i], dh, dch, dsh,
-                                        alpha, p, qe, delta, gamma, mu, pm, qm)
-                else:
-                    xs = x[i]
-                    vs = v[i]
-                probe.strobe_x[row, i] = xs
-                probe.strobe_v[row, i] = vs
+            _section_sample(x, v, u, cs, ss, probe, row, ph, pm, qm)
         if trow >= 0:
             for i in range(n_ref):
                 probe.traj_x[trow + st, i] = x[i]
                 probe.traj_v[trow + st, i] = v[i]
-        for i in range(n_ref):
+        # one loop over references and companions: one inlined RK4 (each inlined copy costs
+        # seconds of compilation; this loop is not the closed loop's bottleneck, the policy is)
+        for i in range(n_rows):
             xi, vi, _, _ = _rk4(x[i], v[i], cs, ss, u[i], h, ch, sh,
                                 alpha, p, qe, delta, gamma, mu, pm, qm)
             x[i] = xi
             v[i] = vi
-            x_min[i] = min(x_min[i], xi)
-            x_max[i] = max(x_max[i], xi)
-        for i in range(n_ref, n_rows):
-            xi, vi, _, _ = _rk4(x[i], v[i], cs, ss, u[i], h, ch, sh,
-                                alpha, p, qe, delta, gamma, mu, pm, qm)
-            x[i] = xi
-            v[i] = vi
+            if i < n_ref:
+                x_min[i] = min(x_min[i], xi)
+                x_max[i] = max(x_max[i], xi)
         cs, ss = _rotate(cs, ss, ch, sh)
         g += 1
         if probe.lyap:
