@@ -5,10 +5,10 @@ One control step of the controlled oscillator, for ``N`` rows at once, is
 
     closed_loop_step(actions, physics, task, state, rows, obs)
 
-in four steps, each a helper written once: :func:`_hold` clips the normalized actions
-to [-1, 1] and holds the force ``u = u_max*a``; step 2, written in the kernel factory, takes ``task.substeps`` RK4
-steps under that zero-order hold (the RK4 loop of :mod:`dwo_env.dynamics`, rows innermost so
-LLVM vectorises it); :func:`_energies` computes H(x, v); :func:`_finish` updates the delay ring
+in four steps, each written once: :func:`_hold` clips the normalized actions to [-1, 1] and
+holds the force ``u = u_max*a``; step 2, written in the kernel factory, takes ``task.substeps``
+RK4 steps under that zero-order hold (the RK4 loop of :mod:`dwo_env.dynamics`, rows innermost
+so LLVM vectorises it); :func:`_energies` computes H(x, v); :func:`_finish` updates the delay ring
 buffer and writes, for every row, the observation (:func:`_observation_row`, the one place an
 observation is written), reward, energy, safety cost and termination status
 (:func:`dwo_env.tasks.reward_cost_status`).
