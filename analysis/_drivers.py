@@ -145,14 +145,13 @@ def _diagnostic_task(params: OscillatorParams, control, h: float, nsub: int) -> 
     from dwo_env.settings import EnvSettings
 
     st = EnvSettings(params, task=control.task, u_max=control.u_max,
-                     control_steps_per_period=control.control_steps_per_period,
+                     control_steps_per_period=control.control_steps_per_period, substeps=nsub,
                      command_periods=control.command_periods, x_bound=control.x_bound,
                      v_bound=control.v_bound)
     task = core.task_record(st, terminate=False)
+    # T/steps_per_period, as the open-loop lanes (the env's dt/substeps may differ in the last
+    # bit, and a closed loop with u = 0 is bitwise the open loop)
     task["h"] = h
-    task["substeps"] = nsub
-    task["dt"] = nsub * h
-    task["command_steps"] = control.command_steps
     task["max_steps"] = np.iinfo(np.int64).max
     return task
 
@@ -207,8 +206,7 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
                       dh=frac * h, omega=params.omega, record=record)
     kern = core.closed_loop_kernel(int(physics["p_mode"][0]), int(physics["q_mode"][0]),
                                    probed=True)
-    n_rec = navg + 1 if record else 0
-    u_traj = np.zeros((n_rec, N)) if record else None
+    u_traj = np.zeros_like(probe.traj_x) if record else None
     u_max = float(control.u_max)
     actions = np.zeros(rows)
     force = np.zeros(N)

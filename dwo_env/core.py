@@ -331,7 +331,8 @@ def _energies(physics, state, p_mode, q_mode, per_row):
 @njit(cache=True)
 def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
     """Step 4: ring buffer, reward, cost, status and observation of every row; returns the
-    number of rows that terminated or were truncated."""
+    kernel's result ``(0, n_done, reward, energy, cost, status, target, x, v)``: the number of
+    rows that terminated or were truncated, then row 0's results."""
     tk = task[0]
     command_steps = tk.command_steps
     code = tk.task
@@ -390,7 +391,8 @@ def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
             n_done += 1
         _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
                          tr.x_bound, tr.v_bound)
-    return n_done
+    r0 = rows[0]
+    return 0, n_done, r0.reward, r0.energy, r0.cost, r0.status, r0.target, r0.x, r0.v
 
 
 def _make_closed_loop(p_mode, q_mode, per_row, probed):
@@ -412,9 +414,7 @@ def _make_closed_loop(p_mode, q_mode, per_row, probed):
             else:
                 integrate_probed(state, probe, ph, tk.h, tk.substeps, ph.p_mode, ph.q_mode)
             _energies(physics, state, p_mode, q_mode, False)
-            n_done = _finish(actions, physics, task, state, rows, obs, q_mode, False)
-            r0 = rows[0]
-            return 0, n_done, r0.reward, r0.energy, r0.cost, r0.status, r0.target, r0.x, r0.v
+            return _finish(actions, physics, task, state, rows, obs, q_mode, False)
         return closed_loop_probed_step
 
     def closed_loop_step(actions, physics, task, state, rows, obs):
@@ -474,9 +474,7 @@ def _make_closed_loop(p_mode, q_mode, per_row, probed):
                 _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
                             ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
         _energies(physics, state, p_mode, q_mode, per_row)
-        n_done = _finish(actions, physics, task, state, rows, obs, q_mode, per_row)
-        r0 = rows[0]
-        return 0, n_done, r0.reward, r0.energy, r0.cost, r0.status, r0.target, r0.x, r0.v
+        return _finish(actions, physics, task, state, rows, obs, q_mode, per_row)
     return closed_loop_step
 
 

@@ -75,7 +75,7 @@ def new_probe(n_ref: int, *, lyap: bool, transient: int, periods: int, steps_per
     ``dh`` after each period start (``section_step`` < ``steps_per_period``)."""
     sec_interval, sec_step = divmod(int(section_step), int(substeps))
     n_rec = periods * steps_per_period + 1 if record else 0
-    empty = np.zeros((n_rec, n_ref))
+    traj = np.zeros((n_rec, n_ref))
     return Probe(
         n_ref=int(n_ref), lyap=bool(lyap), transient=int(transient),
         section_interval=sec_interval, section_step=sec_step, dh=float(dh),
@@ -87,7 +87,7 @@ def new_probe(n_ref: int, *, lyap: bool, transient: int, periods: int, steps_per
         logs=np.zeros((n_logs if lyap else 0, n_ref)),
         strobe_x=np.zeros((n_strobe, n_ref)), strobe_v=np.zeros((n_strobe, n_ref)),
         x_min=np.full(n_ref, math.inf), x_max=np.full(n_ref, -math.inf),
-        record=bool(record), traj_x=empty, traj_v=empty.copy(), scale=np.empty(n_ref))
+        record=bool(record), traj_x=traj, traj_v=traj.copy(), scale=np.empty(n_ref))
 
 
 @njit(cache=True, inline="always")

@@ -40,8 +40,8 @@ def test_renorm_records_log_and_restarts_collapsed_or_broken_pairs():
     assert xp[2] == 2.0 + d0 * 0.6 and scale[2] == 0.0
 
 
-def _one_period(substeps=8):
-    st = make_settings(mu=0.24, substeps=substeps)
+def _one_period():
+    st = make_settings(mu=0.24, substeps=8)
     m, nsub, h = st.control_steps_per_period, st.substeps, st.h
     spp = m * nsub
     phys = core.physics_record(st.params)
