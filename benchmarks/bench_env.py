@@ -128,7 +128,7 @@ def project_kernel_steps_per_s(st, N, n_steps, repeats):
 
 
 # ------------------------------------------------------------------ the bare kernel (ceiling)
-@njit(fastmath=True, cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _bare_rk4(x, v, f1, f2, f4, h, alpha, delta, gamma):
     """One RK4 step, p = 0.5 and q = 2.5 specialised; ``f1, f2, f4`` = forcing + control at the
     stage times t, t + h/2, t + h."""
@@ -148,78 +148,55 @@ def _bare_rk4(x, v, f1, f2, f4, h, alpha, delta, gamma):
     return x + h6 * (k1x + 2.0 * (k2x + k3x) + k4x), v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
 
 
-@njit(fastmath=True, cache=True)
-def bare_env_steps(x, v, u, t0, h, substeps, alpha, delta, gamma, mu, omega):
-    """``u.shape[0]`` env steps of all trajectories in place: ``substeps`` RK4 steps each with the
-    force ``u[k, i]`` held (zero-order hold); one shared time, cosines once per stage time."""
-    n_steps, N = u.shape
-    for k in range(n_steps):
-        for j in range(substeps):
-            t = t0 + (k * substeps + j) * h
-            c1 = mu * math.cos(omega * t)
-            c2 = mu * math.cos(omega * (t + 0.5 * h))
-            c4 = mu * math.cos(omega * (t + h))
+def _make_bare(fastmath):
+    # One body per kernel, compiled with and without fastmath: _bare_rk4 is inlined into the
+    # numba IR of each, so it takes the caller's flags. The closure over ``fastmath`` keys the
+    # on-disk cache apart (numba's cache key holds the code and closure values, not the flags).
+    def bare_env_steps(x, v, u, t0, h, substeps, alpha, delta, gamma, mu, omega):
+        _fast = fastmath  # noqa: F841 (part of the cache key)
+        n_steps, N = u.shape
+        for k in range(n_steps):
+            for j in range(substeps):
+                t = t0 + (k * substeps + j) * h
+                c1 = mu * math.cos(omega * t)
+                c2 = mu * math.cos(omega * (t + 0.5 * h))
+                c4 = mu * math.cos(omega * (t + h))
+                for i in range(N):
+                    ui = u[k, i]
+                    xi, vi = _bare_rk4(x[i], v[i], c1 + ui, c2 + ui, c4 + ui, h, alpha, delta,
+                                       gamma)
+                    x[i] = xi
+                    v[i] = vi
+
+    def bare_lanes(x, v, mu, n, h, alpha, delta, gamma, omega):
+        _fast = fastmath  # noqa: F841
+        N = x.shape[0]
+        for k in range(n):
+            t = k * h
+            c1 = math.cos(omega * t)
+            c2 = math.cos(omega * (t + 0.5 * h))
+            c4 = math.cos(omega * (t + h))
             for i in range(N):
-                ui = u[k, i]
-                xi, vi = _bare_rk4(x[i], v[i], c1 + ui, c2 + ui, c4 + ui, h, alpha, delta, gamma)
+                m = mu[i]
+                xi, vi = _bare_rk4(x[i], v[i], m * c1, m * c2, m * c4, h, alpha, delta, gamma)
                 x[i] = xi
                 v[i] = vi
 
-
-@njit(fastmath=True, cache=True)
-def bare_lanes(x, v, mu, n, h, alpha, delta, gamma, omega):
-    """``n`` RK4 steps (u = 0) of trajectories with their own forcing amplitude ``mu[i]`` from t = 0
-    (the lanes of a mu sweep); one shared time, cosines once per stage time."""
-    N = x.shape[0]
-    for k in range(n):
-        t = k * h
-        c1 = math.cos(omega * t)
-        c2 = math.cos(omega * (t + 0.5 * h))
-        c4 = math.cos(omega * (t + h))
-        for i in range(N):
-            m = mu[i]
-            xi, vi = _bare_rk4(x[i], v[i], m * c1, m * c2, m * c4, h, alpha, delta, gamma)
-            x[i] = xi
-            v[i] = vi
+    bare_env_steps.__doc__ = """``u.shape[0]`` env steps of all trajectories in place: ``substeps``
+    RK4 steps each with the force ``u[k, i]`` held (zero-order hold); one shared time, cosines
+    once per stage time."""
+    bare_lanes.__doc__ = """``n`` RK4 steps (u = 0) of trajectories with their own forcing
+    amplitude ``mu[i]`` from t = 0 (the lanes of a mu sweep); one shared time, cosines once per
+    stage time."""
+    jit = njit(fastmath=fastmath, cache=True)
+    return jit(bare_env_steps), jit(bare_lanes)
 
 
-# The same two kernels compiled without fastmath (IEEE arithmetic, the project's own rule: no
-# FMA contraction or reassociation, so results are bitwise reproducible and NaN checks hold).
+bare_env_steps, bare_lanes = _make_bare(True)
+# The same kernels without fastmath (IEEE arithmetic, the project's own rule: no FMA
+# contraction or reassociation, so results are bitwise reproducible and NaN checks hold).
 # Informative rows: they separate what fastmath buys from what the project's code costs.
-_bare_rk4_ieee = njit(cache=True, inline="always")(_bare_rk4.py_func)
-
-
-@njit(cache=True)
-def bare_env_steps_ieee(x, v, u, t0, h, substeps, alpha, delta, gamma, mu, omega):
-    """:func:`bare_env_steps` in IEEE arithmetic (no fastmath)."""
-    n_steps, N = u.shape
-    for k in range(n_steps):
-        for j in range(substeps):
-            t = t0 + (k * substeps + j) * h
-            c1 = mu * math.cos(omega * t)
-            c2 = mu * math.cos(omega * (t + 0.5 * h))
-            c4 = mu * math.cos(omega * (t + h))
-            for i in range(N):
-                ui = u[k, i]
-                xi, vi = _bare_rk4_ieee(x[i], v[i], c1 + ui, c2 + ui, c4 + ui, h, alpha, delta, gamma)
-                x[i] = xi
-                v[i] = vi
-
-
-@njit(cache=True)
-def bare_lanes_ieee(x, v, mu, n, h, alpha, delta, gamma, omega):
-    """:func:`bare_lanes` in IEEE arithmetic (no fastmath)."""
-    N = x.shape[0]
-    for k in range(n):
-        t = k * h
-        c1 = math.cos(omega * t)
-        c2 = math.cos(omega * (t + 0.5 * h))
-        c4 = math.cos(omega * (t + h))
-        for i in range(N):
-            m = mu[i]
-            xi, vi = _bare_rk4_ieee(x[i], v[i], m * c1, m * c2, m * c4, h, alpha, delta, gamma)
-            x[i] = xi
-            v[i] = vi
+bare_env_steps_ieee, bare_lanes_ieee = _make_bare(False)
 
 
 def paired_env_vs_bare(st, N, n_steps, repeats):
