@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-from dwo_env.dynamics import _accel
+from dwo_env.dynamics import _accel, _stage_phases
 
 from dwo_env.probe import renorm_slot
 
@@ -93,10 +93,7 @@ def tangent_run(z, Q, P, pm, qm, h, c0, s0, g0, nper, spp, R, ktrp, ktot, logs, 
         c = c0
         s = s0
         for st in range(spp):
-            cm = c * ch - s * sh
-            sm = s * ch + c * sh
-            ce = cm * ch - sm * sh
-            se = sm * ch + cm * sh
+            cm, _, ce, se = _stage_phases(c, s, ch, sh)
             x, v, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v = rk4_stage_jacobians(
                 x, v, c, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm)
             # tangent stages (d/dt a = b, d/dt b = jx a + jv b)

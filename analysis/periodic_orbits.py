@@ -46,6 +46,7 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
+from dwo_env.dynamics import _stage_phases
 from dwo_env.params import OscillatorParams
 
 from ._tangent import rk4_stage_jacobians, tangent_step
@@ -179,10 +180,7 @@ def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
         xi, vi, ci, si = x[i], v[i], c[i], s[i]
         a1, b1, a2, b2 = 1.0, 0.0, 0.0, 1.0  # the columns (dx, dv) of J
         for _ in range(n):
-            cm = ci * ch - si * sh
-            sm = si * ch + ci * sh
-            ce = cm * ch - sm * sh
-            se = sm * ch + cm * sh
+            cm, _, ce, se = _stage_phases(ci, si, ch, sh)
             xn, vn, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v = rk4_stage_jacobians(
                 xi, vi, ci, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm)
             a1, b1 = tangent_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)

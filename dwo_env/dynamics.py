@@ -104,13 +104,20 @@ def double_well_rhs_numpy(t, y, P, u=0.0):
 
 
 @njit(cache=True, inline="always")
+def _stage_phases(c, s, ch, sh):
+    """The forcing phase at the RK4 stage times t + h/2 and t + h from ``(c, s)`` at t: two
+    rotations by ``(ch, sh) = (cos, sin)(omega*h/2)``. Returns ``cm, sm, ce, se``; every RK4
+    kernel (state, tangent, phase alone) advances the phase through it."""
+    cm = c * ch - s * sh
+    sm = s * ch + c * sh
+    return cm, sm, cm * ch - sm * sh, sm * ch + cm * sh
+
+
+@njit(cache=True, inline="always")
 def _rk4(x, v, c, s, u, h, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm):
     """One RK4 step from phase (c, s) at t; (ch, sh) rotate by omega*h/2. Returns x, v, c, s at t+h."""
     hh = 0.5 * h
-    cm = c * ch - s * sh
-    sm = s * ch + c * sh
-    ce = cm * ch - sm * sh
-    se = sm * ch + cm * sh
+    cm, _, ce, se = _stage_phases(c, s, ch, sh)
     k1x = v
     k1v = _accel(x, v, c, u, alpha, p, qe, delta, gamma, mu, pm, qm)
     k2x = v + hh * k1v
@@ -171,10 +178,9 @@ def _batch_loop(x, v, c, s, u, h, n, ch, sh, alpha, p, qe, delta, gamma, mu, pm,
 
 @njit(cache=True, inline="always")
 def _rotate(c, s, ch, sh):
-    """The phase one RK4 step on: the two half-step rotations of :func:`_rk4`, same operations."""
-    cm = c * ch - s * sh
-    sm = s * ch + c * sh
-    return cm * ch - sm * sh, sm * ch + cm * sh
+    """The phase one RK4 step on (:func:`_stage_phases`, as in :func:`_rk4`)."""
+    _, _, ce, se = _stage_phases(c, s, ch, sh)
+    return ce, se
 
 
 @njit(cache=True, inline="always")
