@@ -209,9 +209,11 @@ def compare(a_path: str, b_path: str) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", help="write the dump to this .npz")
-    ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--out", default=None, help="write the dump to this .npz")
+    ap.add_argument("--compare", nargs=2, default=None, metavar=("BEFORE", "AFTER"),
+                    help="compare two dumps; exit 1 if any array differs")
     args = ap.parse_args(argv)
     if args.compare:
         return compare(*args.compare)
