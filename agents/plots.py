@@ -25,11 +25,10 @@ def fine_trajectory(t, x, v, u, settings, lo: int = 0, hi: int | None = None):
     t, x, v : ndarray
         ``(hi - lo) * substeps + 1`` samples from row ``lo`` to row ``hi``.
     """
-    from dwo_env.dynamics import modes, rk4_step
+    from dwo_env.dynamics import physics_record, rk4_step
 
     hi = len(t) - 1 if hi is None else hi
-    P = settings.params.as_array()
-    pm, qm = modes(P)
+    phys = physics_record(settings.params)
     m, h = settings.substeps, settings.h
     n = (hi - lo) * m
     ts, xs, vs = np.empty(n + 1), np.empty(n + 1), np.empty(n + 1)
@@ -38,7 +37,7 @@ def fine_trajectory(t, x, v, u, settings, lo: int = 0, hi: int | None = None):
     for k in range(lo, hi):
         xk, vk, tk, uk = float(x[k]), float(v[k]), float(t[k]), float(u[k + 1])
         for i in range(m):
-            xk, vk = rk4_step(tk + i * h, xk, vk, uk, h, P, pm, qm)
+            xk, vk = rk4_step(tk + i * h, xk, vk, uk, h, phys)
             j += 1
             ts[j], xs[j], vs[j] = tk + (i + 1) * h, xk, vk
     return ts, xs, vs

@@ -103,14 +103,13 @@ def run_open(lp: LaneParams, x0: np.ndarray, v0: np.ndarray, *, transient: int, 
     if bar is not None:
         chunk = max(1, min(chunk, total // 20 or 1))
     phase = LanePhase(math.cos(anchor), math.sin(anchor), float(d0), DEFAULT_DIR, DEFAULT_DIR)
-    qe = lp.q - 1.0
     try:
         k = 0
         while k < total:
             nper = min(chunk, total - k)
             schedule = LaneSchedule(g0=k * spp, periods=nper, spp=spp, renorm_every=R,
                                     transient=transient, total_steps=ktot, section_step=nsec)
-            kern(x, v, xp, vp, lp.alpha, lp.p, qe, lp.delta, lp.gamma, lp.mu, step, phase,
+            kern(x, v, xp, vp, lp.alpha, lp.p, lp.q, lp.delta, lp.gamma, lp.mu, step, phase,
                  schedule, logs, sx, sv, xmin, xmax, block)
             k += nper
             if bar is not None:
@@ -166,14 +165,16 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
 
     ``policy`` (normalized actions, or None for u = 0) is called once per control step on the
     float32 observations of all reference lanes and (if ``lyap``) their companions (``2N``
-    rows); then one call of [`dwo_env.core.closed_loop_kernel`][dwo_env.core.closed_loop_kernel]'s probed kernel
-    (``terminate = 0``) holds ``u = u_max*clip(a, -1, 1)`` over the
+    rows); then one call of the probed kernel (`analysis._probe.probed_kernel`: the env's step
+    parts, ``terminate = 0``) holds ``u = u_max*clip(a, -1, 1)`` over the
     ``spp/control_steps_per_period`` RK4 steps of the interval, recording sections,
-    trajectory and renormalisations ([`dwo_env.probe`][dwo_env.probe]). ``control`` is a
+    trajectory and renormalisations. The force statistics read the kernel's clipped actions
+    and forces. ``control`` is a
     [`analysis.policies.ControlSettings`][analysis.policies.ControlSettings].
     """
     from dwo_env import core
-    from dwo_env.probe import new_probe
+
+    from ._probe import new_probe, probed_kernel
 
     m = control.control_steps_per_period
     if spp % m:
@@ -204,10 +205,8 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
                       substeps=nsub, renorm_every=R, n_logs=n_logs(navg, R), d0=d0,
                       dirc=DEFAULT_DIR, dirs=DEFAULT_DIR, n_strobe=n_strobe, section_step=nsec,
                       dh=frac * h, omega=params.omega, record=record)
-    kern = core.closed_loop_kernel(int(physics["p_mode"][0]), int(physics["q_mode"][0]),
-                                   probed=True)
+    kern = probed_kernel(int(physics["p_mode"][0]), int(physics["q_mode"][0]))
     u_traj = np.zeros_like(probe.traj_x) if record else None
-    u_max = float(control.u_max)
     actions = np.zeros(rows)
     force = np.zeros(N)
     sum_u2 = np.zeros(N)
@@ -224,18 +223,20 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
             avg = k >= transient
             if policy is not None:
                 actions = np.ascontiguousarray(_actions(policy, out.obs))
-                ac = np.clip(actions[:N], -1.0, 1.0)
-                force = u_max * ac
+            kern(actions, physics, task, handle, out.rows, out.obs, probe)
+            if policy is not None:
+                # the kernel's held forces and clip flags (it clips, once); |clip(a)| = 1
+                # exactly when |a| >= 1
+                force = out.rows["u"][:N].copy()
                 if avg:
                     n_ctrl += 1
                     sum_u2 += force * force
-                    n_lim += np.abs(ac) >= 1.0
-                    n_clip += np.abs(actions[:N]) > 1.0
+                    n_lim += np.abs(actions[:N]) >= 1.0
+                    n_clip += out.rows["saturated"][:N]
                     np.maximum(u_abs_max, np.abs(force), out=u_abs_max)
             if record and avg:
                 lo = (k - transient) * spp + kin * nsub
                 u_traj[lo:lo + nsub] = force
-            kern(actions, physics, task, handle, out.rows, out.obs, probe)
             if bar is not None and kin == m - 1:
                 bar.update(1)
     finally:

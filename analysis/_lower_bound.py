@@ -435,9 +435,8 @@ def slice_enclosures(params, u_max, k, *, domain, boxes, control_steps_per_perio
 
 
 def _slice(params, u_max, k, dom, boxes, M, substeps, S, C, safety, chord, dt, h, box=False):
-    P = params.as_array()
-    pm, qm = dynamics.modes(P)
-    kernel = dynamics.batch_kernel(pm, qm)
+    phys = dynamics.physics_record(params)
+    kernel = dynamics.batch_kernel(phys["p_mode"][0], phys["q_mode"][0])
     x_lo, x_hi, v_lo, v_hi = dom
     nx, nv = boxes
     wx, wv, _, _ = _grid(dom, boxes)
@@ -463,7 +462,7 @@ def _slice(params, u_max, k, dom, boxes, M, substeps, S, C, safety, chord, dt, h
         _fill_samples(i0, i1, nv, x_lo, wx, v_lo, wv, S, levels, X, V, U)
         c = np.full(n, c0)
         s = np.full(n, s0)
-        kernel(X, V, c, s, U, h, substeps, P, pm, qm)
+        kernel(X, V, c, s, U, h, substeps, phys)
         sl = slice(i0 * nv, i1 * nv)
         _enclose(X, V, nb, S, C, sx, sv, su, safety, chord, x_lo, x_hi, nx, wx, v_lo, v_hi, nv,
                  wv, EDGE_EPS, rect[sl], outside[sl], lip[sl])

@@ -116,5 +116,5 @@ class Run:
 
 def n_logs(n_avg_steps: int, R: int) -> int:
     """Rows of ``logs``: renormalisations recorded over ``n_avg_steps`` steps (every ``R`` steps
-    and at the end, see [`dwo_env.probe.renorm_slot`][dwo_env.probe.renorm_slot])."""
+    and at the end, see `analysis._probe.renorm_slot`)."""
     return -(-n_avg_steps // R)

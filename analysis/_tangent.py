@@ -15,14 +15,15 @@ import math
 
 from numba import njit
 
-from dwo_env.dynamics import _accel, _stage_phases
+from dwo_env.dynamics import accel, stage_phases
 
-from dwo_env.probe import renorm_slot
+from ._probe import renorm_slot
 
 
 @njit(cache=True, inline="always")
-def _jac(x, v, alpha, p, q, delta, gamma):
+def _jac(x, v, ph):
     """Non-trivial row of the Jacobian: (dv'/dx, dv'/dv), smooth case p >= 1, q >= 2."""
+    alpha, p, q, delta, gamma = ph.alpha, ph.p, ph.q, ph.delta, ph.gamma
     if q == 2.0:
         ax = 1.0
     else:
@@ -35,51 +36,55 @@ def _jac(x, v, alpha, p, q, delta, gamma):
 
 
 @njit(cache=True, inline="always")
-def rk4_stage_jacobians(x, v, c, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm):
-    """One RK4 step of the state exactly as [`dwo_env.dynamics._rk4`][dwo_env.dynamics] (u = 0; phase cosines
+def rk4_stage_jacobians(x, v, c, cm, ce, h, ph, pm, qm):
+    """One RK4 step of the state exactly as [`dwo_env.dynamics.rk4`][dwo_env.dynamics.rk4] (u = 0; phase cosines
     ``c, cm, ce`` at t, t + h/2, t + h) and the Jacobian rows ``(dv'/dx, dv'/dv)`` at its four
-    stage states, for the tangent stages `tangent_step`. Returns
+    stage states, for the tangent stages `tangent_step` (physics record ``ph``; the stages are
+    written out here because the Jacobians need the stage states, which the one RK4 step does
+    not return: [`dwo_env.dynamics.accel`][dwo_env.dynamics.accel] in the same order, so the state
+    is bitwise the same). Returns
     ``x, v, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v``."""
-    qe = q - 1.0
     hh = 0.5 * h
     h6 = h / 6.0
     k1x = v
-    k1v = _accel(x, v, c, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-    j1x, j1v = _jac(x, v, alpha, p, q, delta, gamma)
+    k1v = accel(x, v, c, 0.0, ph, pm, qm)
+    j1x, j1v = _jac(x, v, ph)
     x2 = x + hh * k1x
     k2x = v + hh * k1v
-    k2v = _accel(x2, k2x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-    j2x, j2v = _jac(x2, k2x, alpha, p, q, delta, gamma)
+    k2v = accel(x2, k2x, cm, 0.0, ph, pm, qm)
+    j2x, j2v = _jac(x2, k2x, ph)
     x3 = x + hh * k2x
     k3x = v + hh * k2v
-    k3v = _accel(x3, k3x, cm, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-    j3x, j3v = _jac(x3, k3x, alpha, p, q, delta, gamma)
+    k3v = accel(x3, k3x, cm, 0.0, ph, pm, qm)
+    j3x, j3v = _jac(x3, k3x, ph)
     x4 = x + h * k3x
     k4x = v + h * k3v
-    k4v = _accel(x4, k4x, ce, 0.0, alpha, p, qe, delta, gamma, mu, pm, qm)
-    j4x, j4v = _jac(x4, k4x, alpha, p, q, delta, gamma)
+    k4v = accel(x4, k4x, ce, 0.0, ph, pm, qm)
+    j4x, j4v = _jac(x4, k4x, ph)
     return (x + h6 * (k1x + 2.0 * (k2x + k3x) + k4x), v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v),
             j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
 
 
 @njit(cache=True)
-def tangent_run(z, Q, P, pm, qm, h, c0, s0, g0, nper, spp, R, ktrp, ktot, logs, div):
+def tangent_run(z, Q, physics, h, c0, s0, g0, nper, spp, R, ktrp, ktot, logs, div):
     """State ``z = [x, v]`` and tangent vectors ``Q`` (columns) over ``nper`` periods, in place.
 
     The tangent vectors follow the RK4 stages of the state (so they are the exact derivative of
-    the RK4 step map); after each renormalisation step (see [`renorm_slot`][dwo_env.probe.renorm_slot]) they are
+    the RK4 step map); after each renormalisation step (see `analysis._probe.renorm_slot`) they are
     re-orthonormalised by Gram-Schmidt and, when recorded, ``logs[slot] = ln|R_ii|``. ``div[0]``
     accumulates the integral of the divergence ``-alpha*p*|v|^(p-1)`` over the averaging window
     with the RK4 weights (h/6, h/3, h/3, h/6).
 
-    Arguments: ``z`` (2,) state; ``Q`` (2, 2) tangent vectors; ``P`` the packed parameters
-    ([`dwo_env.OscillatorParams.as_array`][dwo_env.params.OscillatorParams.as_array]: alpha, p, q, delta, gamma, mu, omega); ``pm, qm``
-    power modes; ``h`` RK4 step; ``c0, s0`` forcing phase (cos, sin) at every period start;
+    Arguments: ``z`` (2,) state; ``Q`` (2, 2) tangent vectors; ``physics`` a
+    [`dwo_env.dynamics.PHYSICS_DTYPE`][dwo_env.dynamics] array (row 0 and its
+    power modes); ``h`` RK4 step; ``c0, s0`` forcing phase (cos, sin) at every period start;
     ``g0`` global step of the first step (a period start); ``nper`` periods to advance; ``spp``
     RK4 steps per period; ``R`` steps between renormalisations; ``ktrp`` transient periods;
     ``ktot`` all steps of the run; ``logs`` (n_logs, 2) and ``div`` (1,) outputs.
     """
-    alpha, p, q, delta, gamma, mu, w = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
+    ph = physics[0]
+    pm, qm = ph.p_mode, ph.q_mode
+    w = ph.omega
     hh = 0.5 * h
     h6 = h / 6.0
     ch = math.cos(0.5 * w * h)
@@ -93,9 +98,9 @@ def tangent_run(z, Q, P, pm, qm, h, c0, s0, g0, nper, spp, R, ktrp, ktot, logs, 
         c = c0
         s = s0
         for st in range(spp):
-            cm, _, ce, se = _stage_phases(c, s, ch, sh)
+            cm, _, ce, se = stage_phases(c, s, ch, sh)
             x, v, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v = rk4_stage_jacobians(
-                x, v, c, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm)
+                x, v, c, cm, ce, h, ph, pm, qm)
             # tangent stages (d/dt a = b, d/dt b = jx a + jv b)
             a1, b1 = tangent_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
             a2, b2 = tangent_step(a2, b2, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)

@@ -61,7 +61,7 @@ import warnings
 
 import numpy as np
 
-from dwo_env.dynamics import modes
+from dwo_env.dynamics import physics_record
 from dwo_env.params import OscillatorParams, check_params
 from dwo_env.policies import as_policy
 
@@ -366,8 +366,6 @@ def lyapunov_spectrum(params: OscillatorParams, x0: float, v0: float, transient_
     check_stability(params, spp, x0, v0)
     check_samples(2 * n_logs(n * spp, R), "the renormalisation history",
                   f"periods={n}, steps_per_period={spp}, renorm_every={R}")
-    P = params.as_array()
-    pm, qm = modes(P)
     h = params.period / spp
     if seed is None:
         Q = np.eye(2)
@@ -378,7 +376,7 @@ def lyapunov_spectrum(params: OscillatorParams, x0: float, v0: float, transient_
     navg = n * spp
     logs = np.zeros((n_logs(navg, R), 2))
     div = np.zeros(1)
-    tangent_run(z, Q, P, pm, qm, h, 1.0, 0.0, 0, tr + n, spp, R, tr, (tr + n) * spp, logs, div)
+    tangent_run(z, Q, physics_record(params), h, 1.0, 0.0, 0, tr + n, spp, R, tr, (tr + n) * spp, logs, div)
     if not np.all(np.isfinite(z)):
         warn_non_finite(z, "trajectories")
     t_avg = navg * h

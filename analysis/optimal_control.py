@@ -420,9 +420,8 @@ class ControlGrid:
         c, s = self.phase(np.broadcast_to(k, x.shape))
         c, s = np.ascontiguousarray(c), np.ascontiguousarray(s)
         u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=np.float64), x.shape))
-        P = self.params.as_array()
-        pm, qm = dynamics.modes(P)
-        dynamics.batch_kernel(pm, qm)(x, v, c, s, u, self.h, self.substeps, P, pm, qm)
+        dynamics.rk4_batch(x, v, c, s, u, self.h, self.substeps,
+                           dynamics.physics_record(self.params))
         return x, v
 
 
@@ -451,15 +450,14 @@ def flow_maps(cg: ControlGrid, grid: StateGrid) -> tuple[np.ndarray, np.ndarray]
     M, L, N = cg.M, cg.levels.size, X.size
     xe = np.empty((M, L, N))
     ve = np.empty((M, L, N))
-    P = cg.params.as_array()
-    pm, qm = dynamics.modes(P)
-    kern = dynamics.batch_kernel(pm, qm)
+    phys = dynamics.physics_record(cg.params)
+    kern = dynamics.batch_kernel(phys["p_mode"][0], phys["q_mode"][0])
     for k in range(M):
         c0, s0 = cg.phase(k)
         for j, u in enumerate(cg.forces):
             x, v = X.copy(), V.copy()
             c, s = np.full(N, float(c0)), np.full(N, float(s0))
-            kern(x, v, c, s, np.full(N, u), cg.h, cg.substeps, P, pm, qm)
+            kern(x, v, c, s, np.full(N, u), cg.h, cg.substeps, phys)
             xe[k, j], ve[k, j] = x, v
     return xe, ve
 

@@ -46,7 +46,7 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
-from dwo_env.dynamics import _stage_phases
+from dwo_env.dynamics import physics_record, stage_phases
 from dwo_env.params import OscillatorParams
 
 from dwo_env import validation
@@ -225,22 +225,23 @@ def _pmap(params, z, k, *, phase, steps_per_period):
     flat = z.reshape(-1, 2)
     x, v = flat[:, 0].copy(), flat[:, 1].copy()
     c, s = _section_phase(phase, len(x))
-    P = params.as_array()
-    pm, qm = dynamics.modes(P)
     dynamics.rk4_batch(x, v, c, s, np.zeros(len(x)), params.period / steps_per_period,
-                       int(k) * int(steps_per_period), P, pm, qm)
+                       int(k) * int(steps_per_period), physics_record(params))
     return np.stack([x, v], axis=-1).reshape(z.shape)
 
 
 @njit(cache=True)
-def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
+def _tangent_map(x, v, c, s, h, n, physics, J):
     """RK4 of the state and its variational equations (p >= 1): fills J[i] = dS/dz (2x2).
 
     The state step and the stage Jacobians are `analysis._tangent.rk4_stage_jacobians`'s
-    (the state exactly as [`dwo_env.dynamics._rk4`][dwo_env.dynamics], u = 0), shared with the tangent-space
-    Lyapunov kernel, so J is the exact derivative of the discrete map.
+    (the state exactly as [`dwo_env.dynamics.rk4`][dwo_env.dynamics.rk4], u = 0), shared with the
+    tangent-space Lyapunov kernel, so J is the exact derivative of the discrete map. ``physics``:
+    a [`dwo_env.dynamics.PHYSICS_DTYPE`][dwo_env.dynamics] array (row 0 and its modes).
     """
-    alpha, p, q, delta, gamma, mu, w = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
+    ph = physics[0]
+    pm, qm = ph.p_mode, ph.q_mode
+    w = ph.omega
     ch = math.cos(0.5 * w * h)
     sh = math.sin(0.5 * w * h)
     hh = 0.5 * h
@@ -249,9 +250,9 @@ def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
         xi, vi, ci, si = x[i], v[i], c[i], s[i]
         a1, b1, a2, b2 = 1.0, 0.0, 0.0, 1.0  # the columns (dx, dv) of J
         for _ in range(n):
-            cm, _, ce, se = _stage_phases(ci, si, ch, sh)
+            cm, _, ce, se = stage_phases(ci, si, ch, sh)
             xn, vn, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v = rk4_stage_jacobians(
-                xi, vi, ci, cm, ce, h, alpha, p, q, delta, gamma, mu, pm, qm)
+                xi, vi, ci, cm, ce, h, ph, pm, qm)
             a1, b1 = tangent_step(a1, b1, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
             a2, b2 = tangent_step(a2, b2, hh, h, h6, j1x, j1v, j2x, j2v, j3x, j3v, j4x, j4v)
             xi, vi, ci, si = xn, vn, ce, se
@@ -305,11 +306,9 @@ def _pjac(params, z, k, *, phase, steps_per_period, method, fd_step):
             raise ValueError(f"method='variational' needs p >= 1 (a C^1 damping); p={params.p}")
         x, v = z[:, 0].copy(), z[:, 1].copy()
         c, s = _section_phase(phase, n)
-        P = params.as_array()
-        pm, qm = dynamics.modes(P)
         J = np.empty((n, 2, 2))
         _tangent_map(x, v, c, s, params.period / steps_per_period, int(k) * int(steps_per_period),
-                     P, pm, qm, J)
+                     physics_record(params), J)
         return np.stack([x, v], axis=-1), J
     scale = fd_step * np.maximum(1.0, np.abs(z))  # (n, 2)
     pts = np.repeat(z[:, None, :], 5, axis=1)  # center, +x, -x, +v, -v
@@ -520,9 +519,8 @@ def _half_map(params, z, phase, spp):
     z = np.atleast_2d(np.asarray(z, dtype=np.float64))
     x, v = z[:, 0].copy(), z[:, 1].copy()
     c, s = _section_phase(phase, len(x))
-    P = params.as_array()
-    pm, qm = dynamics.modes(P)
-    dynamics.rk4_batch(x, v, c, s, np.zeros(len(x)), params.period / spp, spp // 2, P, pm, qm)
+    dynamics.rk4_batch(x, v, c, s, np.zeros(len(x)), params.period / spp, spp // 2,
+                       physics_record(params))
     return -np.stack([x, v], axis=1)
 
 
@@ -570,8 +568,7 @@ def orbit_linearization(orbit: PeriodicOrbit, control_steps_per_period: int, *,
                          f"orbit's steps_per_period={spp}")
     sub = spp // m
     P = orbit.params
-    Pa = P.as_array()
-    pm, qm = dynamics.modes(Pa)
+    phys = physics_record(P)
     h = P.period / spp
     n = orbit.period * m
     # the orbit at the interval starts
@@ -582,7 +579,7 @@ def orbit_linearization(orbit: PeriodicOrbit, control_steps_per_period: int, *,
     phases = np.empty((n, 2))
     for j in range(n):
         phases[j] = c[0], s[0]
-        dynamics.rk4_batch(x, v, c, s, np.zeros(1), h, sub, Pa, pm, qm)
+        dynamics.rk4_batch(x, v, c, s, np.zeros(1), h, sub, phys)
         ref[j + 1] = x[0], v[0]
     # central differences in x, v and u: 6 lanes per interval
     eps = fd_step * np.maximum(1.0, np.abs(ref[:n]))
@@ -598,7 +595,7 @@ def orbit_linearization(orbit: PeriodicOrbit, control_steps_per_period: int, *,
     lu[5::6] -= eu
     lc = np.repeat(phases[:, 0], 6)
     ls = np.repeat(phases[:, 1], 6)
-    dynamics.rk4_batch(lx, lv, lc, ls, lu, h, sub, Pa, pm, qm)
+    dynamics.rk4_batch(lx, lv, lc, ls, lu, h, sub, phys)
     img = np.stack([lx, lv], axis=1).reshape(n, 6, 2)
     A = np.empty((n, 2, 2))
     A[:, :, 0] = (img[:, 0] - img[:, 1]) / (2 * eps[:, 0:1])

@@ -9,7 +9,9 @@ EnvPool's Pendulum-v1 (when EnvPool is installed), vs a bare batched RK4 kernel 
 ceiling, below) and, for information, vs the project's own batched kernel
 (``dwo_env.dynamics.batch_kernel``); at N = 256 also the domain-randomized vector env (per-env
 parameters drawn at each reset) against the fixed-parameter one; ``render()`` frames/s in
-``rgb_array`` mode against the 30 frames/s target; the Fig. 5 sweep (``analysis.figures.fig5``:
+``rgb_array`` mode against the 30 frames/s target; the first env's creation
+(``gym.make``, ``reset``, one ``step``) in a fresh interpreter from a warm numba cache, next to
+the time of ``import dwo_env`` (``--first-env-only`` prints that row alone); the Fig. 5 sweep (``analysis.figures.fig5``:
 lambda_1 and the bifurcation diagram over 201 mu values, at fewer periods than the paper's) vs the
 bare kernel doing the same RK4 steps. Medians of ``--repeats`` runs; the two cores here are
 shared and noisy. Ends with the three ratios of issue 11 and their targets.
@@ -74,6 +76,30 @@ def paired_single_step_us(n_steps, repeats):
     return float(np.median(t_dw)) / n_steps * 1e6, float(np.median(t_pe)) / n_steps * 1e6, ratio
 
 
+_FIRST_ENV = (
+    "import time; t0 = time.perf_counter(); import numpy as np, gymnasium as gym, dwo_env; "
+    "t1 = time.perf_counter(); env = gym.make('DoubleWell-v0'); env.reset(seed=0); "
+    "env.step(np.zeros(1, dtype=np.float32)); t2 = time.perf_counter(); print(t1 - t0, t2 - t1)")
+
+
+def first_env_s(repeats):
+    """``(import s, first env s)``: medians over fresh interpreters (subprocesses) of the time of
+    ``import dwo_env`` (with NumPy and Gymnasium) and then of ``gym.make("DoubleWell-v0")``,
+    ``reset`` and one ``step``, from a warm numba cache (one untimed run first compiles and
+    caches every kernel it needs). The subprocesses inherit this environment (``PYTHONPATH``)."""
+    import subprocess
+    import sys
+
+    def once():
+        out = subprocess.run([sys.executable, "-c", _FIRST_ENV], check=True, capture_output=True,
+                             text=True).stdout.split()
+        return float(out[-2]), float(out[-1])
+
+    once()  # warm the cache
+    runs = np.array([once() for _ in range(repeats)])
+    return float(np.median(runs[:, 0])), float(np.median(runs[:, 1]))
+
+
 def render_fps(n_frames, repeats):
     """Frames/s of ``step`` + ``render()`` of DoubleWell-v0 in ``rgb_array`` mode (320x320)."""
     import gymnasium as gym
@@ -112,16 +138,15 @@ def project_kernel_steps_per_s(st, N, n_steps, repeats):
     """Env-steps/s of the project's batched RK4 kernel (``dynamics.batch_kernel``) alone."""
     from dwo_env import dynamics as d
 
-    P = st.params.as_array()
-    pm, qm = d.modes(P)
-    k = d.batch_kernel(pm, qm)
+    P = d.physics_record(st.params)
+    k = d.batch_kernel(P["p_mode"][0], P["q_mode"][0])
     rng = np.random.default_rng(0)
     x, v = rng.uniform(-1, 1, N), rng.uniform(-1, 1, N)
     c, s, u = np.ones(N), np.zeros(N), np.zeros(N)
 
     def run():
         for _ in range(n_steps):
-            k(x, v, c, s, u, st.h, st.substeps, P, pm, qm)
+            k(x, v, c, s, u, st.h, st.substeps, P)
 
     run()
     return N * n_steps / _median_time(run, repeats)
@@ -243,8 +268,7 @@ def _check_bare(st):
     P = st.params
     if (P.p, P.q) != (0.5, 2.5):
         raise SystemExit(f"the bare kernel is specialised for p = 0.5, q = 2.5; the env has p = {P.p}, q = {P.q}")
-    A = P.as_array()
-    pm, qm = d.modes(A)
+    A = d.physics_record(P)
     rng = np.random.default_rng(1)
     N, n = 64, 20
     x, v = rng.uniform(-1.5, 1.5, N), rng.uniform(-1, 1, N)
@@ -253,16 +277,16 @@ def _check_bare(st):
     bare_env_steps(xb, vb, u, 0.0, st.h, st.substeps, P.alpha, P.delta, P.gamma, P.mu, P.omega)
     c, s = np.ones(N), np.zeros(N)
     for k in range(n):
-        d.batch_kernel(pm, qm)(x, v, c, s, u[k].copy(), st.h, st.substeps, A, pm, qm)
+        d.rk4_batch(x, v, c, s, u[k].copy(), st.h, st.substeps, A)
     assert np.allclose(xb, x, rtol=0, atol=1e-9) and np.allclose(vb, v, rtol=0, atol=1e-9), \
         (np.abs(xb - x).max(), np.abs(vb - v).max())
     mu = np.linspace(0.0, 0.5, N)
     xl, vl = np.full(N, 0.45), np.full(N, 0.1)
     bare_lanes(xl, vl, mu, 200, P.period / 200, P.alpha, P.delta, P.gamma, P.omega)
     for i in (0, N // 2, N - 1):
-        Ai = P.replace(mu=float(mu[i])).as_array()
+        Ai = d.physics_record(P.replace(mu=float(mu[i])))
         xr, vr = np.array([0.45]), np.array([0.1])
-        d.batch_kernel(pm, qm)(xr, vr, np.ones(1), np.zeros(1), np.zeros(1), P.period / 200, 200, Ai, pm, qm)
+        d.rk4_batch(xr, vr, np.ones(1), np.zeros(1), np.zeros(1), P.period / 200, 200, Ai)
         assert abs(xr[0] - xl[i]) < 1e-9 and abs(vr[0] - vl[i]) < 1e-9, (i, xr[0] - xl[i], vr[0] - vl[i])
 
 
@@ -331,8 +355,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--quick", action="store_true", help="fewer steps (smoke run)")
+    ap.add_argument("--first-env-only", action="store_true",
+                    help="only the first-env creation time from a warm cache (subprocesses)")
     args = ap.parse_args(argv)
     R = args.repeats
+    t_imp, t_env = first_env_s(max(3, R))
+    first_row = ("first env from a warm cache (s)", "make+reset+step", f"{t_env:.3f}",
+                 "import dwo_env", f"{t_imp:.3f}", f"median of {max(3, R)} fresh interpreters")
+    if args.first_env_only:
+        print("  ".join(first_row))
+        return
     q = 10 if args.quick else 1
     import gymnasium as gym
 
@@ -341,7 +373,7 @@ def main(argv=None):
 
     st = DoubleWellVectorEnv(1).settings  # the env's defaults: physics, substeps, h, u_max
     _check_bare(st)
-    rows = []
+    rows = [first_row]
     t_dw, t_pe, r_single = paired_single_step_us(2000 // q, 10 * R)
     rows.append(("single env step (us)", "DoubleWell-v0", f"{t_dw:.2f}", "Pendulum-v1", f"{t_pe:.2f}",
                  f"{r_single:.2f}x time (target <= 0.25; paired)"))

@@ -38,9 +38,8 @@ def right_well(P):
 
 
 def bare(P, n_lanes, h, substeps):
-    A = P.as_array()
-    pm, qm = dynamics.modes(A)
-    kernel = dynamics.batch_kernel(pm, qm)
+    A = dynamics.physics_record(P)
+    kernel = dynamics.batch_kernel(A["p_mode"][0], A["q_mode"][0])
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
     left = n_lanes
@@ -48,7 +47,7 @@ def bare(P, n_lanes, h, substeps):
         n = min(left, CHUNK_LANES)
         x = rng.uniform(-1.8, 1.8, n)
         v = rng.uniform(-1.5, 1.5, n)
-        kernel(x, v, np.ones(n), np.zeros(n), np.zeros(n), h, substeps, A, pm, qm)
+        kernel(x, v, np.ones(n), np.zeros(n), np.zeros(n), h, substeps, A)
         left -= n
     return time.perf_counter() - t0
 

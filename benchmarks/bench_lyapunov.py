@@ -51,16 +51,15 @@ def sweep(parallel):
 
 
 def bare():
-    A = P.as_array()
-    pm, qm = dynamics.modes(A)
-    k = dynamics.batch_kernel(pm, qm)
+    A = dynamics.physics_record(P)
+    k = dynamics.batch_kernel(A["p_mode"][0], A["q_mode"][0])
     n = 2 * MU.size
     x = np.full(n, 0.45)
     v = np.full(n, 0.1)
     c = np.ones(n)
     s = np.zeros(n)
     u = np.zeros(n)
-    k(x, v, c, s, u, P.period / SPP, (TR + PER) * SPP, A, pm, qm)
+    k(x, v, c, s, u, P.period / SPP, (TR + PER) * SPP, A)
 
 
 def python_lyapunov(mu, transient, periods, spp=SPP, d0=1e-8):
@@ -98,7 +97,7 @@ def scipy_lyapunov(mu, transient, periods, d0=1e-8):
     """solve_ivp on the 4-dimensional pair, one call per renormalisation (forcing period)."""
     from scipy.integrate import solve_ivp
 
-    Pm = P.replace(mu=mu).as_array()
+    Pm = P.replace(mu=mu)
     T = P.period
 
     def rhs(t, y):

@@ -5,26 +5,31 @@ One control step of the controlled oscillator, for ``N`` rows at once, is
 
     closed_loop_step(actions, physics, task, state, rows, obs)
 
-in four steps, each written once: [`_hold`][dwo_env.core] clips the normalized actions to [-1, 1] and
-holds the force ``u = u_max*a``; step 2, written in the kernel factory, takes ``task.substeps``
-RK4 steps under that zero-order hold (the RK4 loop of [`dwo_env.dynamics`][dwo_env.dynamics], rows innermost
-so LLVM vectorises it); [`_energies`][dwo_env.core] computes H(x, v); [`_finish`][dwo_env.core] updates the delay ring
-buffer and writes, for every row, the observation ([`_observation_row`][dwo_env.core], the one place an
-observation is written), reward, energy, safety cost and termination status
-([`dwo_env.tasks.reward_cost_status`][dwo_env.tasks.reward_cost_status]).
+in four steps, each written once and public: [`hold`][dwo_env.core.hold] clips the normalized
+actions to [-1, 1] (the one place an action is clipped) and holds the force ``u = u_max*a``;
+[`dwo_env.dynamics.advance`][dwo_env.dynamics.advance], the one substep loop, takes
+``task.substeps`` RK4 steps under that zero-order hold (rows innermost so LLVM vectorises it);
+[`energies`][dwo_env.core.energies] computes H(x, v); [`finish`][dwo_env.core.finish] updates the
+delay ring buffer and writes, for every row, the observation (`_observation_row`, the one place
+an observation is written), reward, energy, safety cost, termination status
+([`dwo_env.tasks.reward_cost_status`][dwo_env.tasks.reward_cost_status]), time, well and
+truncation into the output row.
 
-* [`dwo_env.env.DoubleWellEnv`][dwo_env.env.DoubleWellEnv] calls it with N = 1,
-* [`dwo_env.vector_env.DoubleWellVectorEnv`][dwo_env.vector_env.DoubleWellVectorEnv] with N = ``num_envs``,
-* the closed-loop diagnostics (`analysis._drivers.run_closed`) with 2N rows (references
-  and Lyapunov companions), ``task.terminate = 0`` and the probed variant of step 2
-  ([`dwo_env.probe`][dwo_env.probe]: section samples, trajectory, renormalisation between substeps),
+* [`dwo_env.env.DoubleWellEnv`][dwo_env.env.DoubleWellEnv] calls it with N = 1 and reads its
+  results from row 0 (the kernel's return value),
+* [`dwo_env.vector_env.DoubleWellVectorEnv`][dwo_env.vector_env.DoubleWellVectorEnv] with
+  N = ``num_envs``, reading the output rows.
 
-so the three agree by construction. With ``task.terminate = 0`` a row that leaves the box or
-overflows keeps integrating (no termination, no penalty), the setting for diagnostics.
+The closed-loop diagnostics (`analysis._probe`, driven by `analysis._drivers.run_closed`) build
+their own kernel from the same public steps, with ``task.terminate = 0`` (a row that leaves the
+box or overflows keeps integrating: no termination, no penalty) and their records between the
+RK4 substeps; they re-anchor the forcing phase at every period end (the open-loop lanes'
+convention), so they agree with the env up to that rounding of the phase (~1e-15 per period),
+not bitwise.
 
 Records
 -------
-``physics``: a structured array of [`PHYSICS_DTYPE`][dwo_env.core] (the oscillator constants and the
+``physics``: a structured array of [`PHYSICS_DTYPE`][dwo_env.dynamics] (the oscillator constants and the
 power modes of p and q - 1, see [`dwo_env.dynamics.power_mode`][dwo_env.dynamics.power_mode]), one row shared by all
 rows of the state, or one row per state row (domain randomization: ``per_row`` kernels).
 ``task``: a structured array of [`TASK_DTYPE`][dwo_env.core] (task code, control grid, reward weights,
@@ -48,8 +53,7 @@ import numpy as np
 from numba import njit, types
 from numba.experimental import structref
 
-from .dynamics import _batch_loop, _batch_loop_shared_phase, _rk4
-from .probe import integrate_probed
+from .dynamics import PHYSICS_DTYPE, RUN_TIME, advance, kernel_modes, physics_record, set_physics_row
 from .tasks import OBS_DIM, TASKS, _energy, _energy_checked, reward_cost_status
 
 __all__ = [
@@ -58,24 +62,24 @@ __all__ = [
     "BatchState",
     "StepOutput",
     "physics_record",
+    "set_physics_row",
     "task_record",
+    "set_task_row",
     "new_state",
     "state_handle",
     "STEP_DTYPE",
     "new_output",
     "closed_loop_kernel",
+    "RESULT_FIELDS",
+    "hold",
+    "energies",
+    "finish",
+    "refused",
     "entry_point",
     "observe",
     "energy",
     "reset_rows",
 ]
-
-#: One row of oscillator constants; ``p_mode``/``q_mode`` select the power fast paths of
-#: ``sgn(v)|v|^p`` and ``sgn(x)|x|^(q-1)`` (:func:`dwo_env.dynamics.power_mode`).
-PHYSICS_DTYPE = np.dtype([
-    ("alpha", "f8"), ("p", "f8"), ("q", "f8"), ("delta", "f8"), ("gamma", "f8"), ("mu", "f8"),
-    ("omega", "f8"), ("p_mode", "i8"), ("q_mode", "i8"),
-])
 
 #: One row of task settings (see :class:`dwo_env.env.DoubleWellEnv` for their meaning).
 TASK_DTYPE = np.dtype([
@@ -137,9 +141,10 @@ class BatchStateHandle(structref.StructRefProxy):
 
 
 #: Work space of the step kernel, held by the handle next to the state (allocated once: four
-#: allocations per call cost more than the whole step of a single env): the held force, the
-#: state before the step and the energies before their NaN check.
-WORK_FIELDS = ("work_u", "work_x_prev", "work_v_prev", "work_energy")
+#: allocations per call cost more than the whole step of a single env): the clipped action and
+#: the force held (written by [`hold`][dwo_env.core.hold], the one place an action is clipped),
+#: the state before the step and the energies before their NaN check.
+WORK_FIELDS = ("work_a", "work_u", "work_x_prev", "work_v_prev", "work_energy")
 
 structref.define_proxy(BatchStateHandle, BatchStateType, list(BatchState._fields) + list(WORK_FIELDS))
 
@@ -179,27 +184,6 @@ class StepOutput(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- records
-def physics_record(params, rows: int = 1) -> np.ndarray:
-    """A [`PHYSICS_DTYPE`][dwo_env.core] array of ``rows`` copies of ``params`` (OscillatorParams)."""
-    from .dynamics import power_mode
-
-    rec = np.zeros(rows, dtype=PHYSICS_DTYPE)
-    set_physics_row(rec, slice(None), params)
-    rec["p_mode"] = power_mode(float(params.p))
-    rec["q_mode"] = power_mode(float(params.q) - 1.0)
-    return rec
-
-
-def set_physics_row(rec: np.ndarray, i, params) -> None:
-    """Write ``params`` into row(s) ``i`` of a physics record (modes included)."""
-    from .dynamics import power_mode
-
-    for name in ("alpha", "p", "q", "delta", "gamma", "mu", "omega"):
-        rec[name][i] = float(getattr(params, name))
-    rec["p_mode"][i] = power_mode(float(params.p))
-    rec["q_mode"][i] = power_mode(float(params.q) - 1.0)
-
-
 def task_record(settings, rows: int = 1, *, terminate: bool = True) -> np.ndarray:
     """A [`TASK_DTYPE`][dwo_env.core] array of ``rows`` copies for validated env settings."""
     rec = np.zeros(rows, dtype=TASK_DTYPE)
@@ -284,11 +268,19 @@ def _observation_row(obs, i, task, x, v, c, s, x_delayed, v_delayed, target, x_b
         obs[i, 4] = target
 
 
+#: Row 0's results as the step kernel returns them: ``(n_bad, n_done)`` and then these fields of
+#: the output row, in this order (the single env reads them from the return value: one tuple
+#: instead of a read of the structured row).
+RESULT_FIELDS = ("reward", "energy", "cost", "u", "saturated", "status", "target", "x", "v", "t",
+                 "well", "in_well", "terminated", "truncated")
+
+
 @njit(cache=True)
-def _hold(actions, u_max, state, rows):
-    """Steps 0-1 of the closed-loop step: count the non-finite actions (when there is one,
-    nothing moves and the count is returned), else hold ``u = u_max*clip(a, -1, 1)`` in the
-    work space, record it and whether ``a`` was clipped, and keep the state before the step."""
+def hold(actions, u_max, state, rows):
+    """Steps 0-1 of the closed-loop step, the one place an action is clipped: count the
+    non-finite actions (when there is one, nothing moves and the count is returned), else clip
+    ``a`` to [-1, 1] into ``state.work_a``, hold ``u = u_max*a`` in ``state.work_u``, record ``u``
+    and whether ``a`` was clipped in ``rows``, and keep the state before the step. Returns 0."""
     n_rows = state.x.shape[0]
     bad = 0
     for i in range(n_rows):
@@ -297,6 +289,7 @@ def _hold(actions, u_max, state, rows):
     if bad:
         return bad
     x, v = state.x, state.v
+    a_c = state.work_a
     u = state.work_u
     x_prev = state.work_x_prev
     v_prev = state.work_v_prev
@@ -305,19 +298,21 @@ def _hold(actions, u_max, state, rows):
         v_prev[i] = v[i]
         a = actions[i]
         rows[i].saturated = a > 1.0 or a < -1.0
-        u[i] = u_max * min(max(a, -1.0), 1.0)
+        a_c[i] = min(max(a, -1.0), 1.0)
+        u[i] = u_max * a_c[i]
         rows[i].u = u[i]
     return 0
 
 
 @njit(cache=True, inline="always")
-def _energies(physics, state, p_mode, q_mode, per_row):
+def energies(physics, state, p_mode, q_mode, per_row):
     """Step 3: ``H(x, v)`` of every row into ``state.work_energy``, in a pass of its own: with
     the modes compiled in it vectorises (sqrt and the division by q are the costliest
-    operations of the task part)."""
+    operations of the task part). ``p_mode, q_mode``: mode codes or ``RUN_TIME``
+    ([`dwo_env.dynamics`][dwo_env.dynamics]'s convention)."""
     x, v = state.x, state.v
     H_raw = state.work_energy
-    if per_row or p_mode < 0:
+    if per_row or p_mode == RUN_TIME:
         for i in range(x.shape[0]):
             ph = physics[i if per_row else 0]
             H_raw[i] = _energy(x[i], v[i], ph.delta, ph.gamma, ph.q, ph.q_mode)
@@ -329,15 +324,17 @@ def _energies(physics, state, p_mode, q_mode, per_row):
 
 
 @njit(cache=True)
-def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
-    """Step 4: ring buffer, reward, cost, status and observation of every row; returns the
-    kernel's result ``(0, n_done, reward, energy, cost, status, target, x, v)``: the number of
-    rows that terminated or were truncated, then row 0's results."""
+def finish(physics, task, state, rows, obs, q_mode, per_row):
+    """Step 4: ring buffer, reward, cost, status and observation of every row (the clipped
+    actions are [`hold`][dwo_env.core.hold]'s, ``state.work_a``); returns the kernel's result
+    ``(0, n_done, *row 0)``: the number of rows that terminated or were truncated, then row 0's
+    [`RESULT_FIELDS`][dwo_env.core]."""
     tk = task[0]
     command_steps = tk.command_steps
     code = tk.task
     x, v, c, s = state.x, state.v, state.c, state.s
     x_prev, v_prev, H_raw = state.work_x_prev, state.work_v_prev, state.work_energy
+    a_c = state.work_a
     # the state's arrays as locals (one field read each, not one per row)
     k_arr, ring, target_arr, since_flip = state.k, state.ring, state.target, state.since_flip
     buf_x, buf_v, t0 = state.buf_x, state.buf_v, state.t0
@@ -347,7 +344,7 @@ def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
         r = i if per_row else 0
         ph = physics[r]
         tr = task[r]
-        qm = q_mode if q_mode >= 0 else ph.q_mode
+        qm = q_mode if q_mode != RUN_TIME else ph.q_mode
         k = k_arr[i]
         # the slot after the current one holds the state one period ago (counters instead
         # of k % m and k // command_steps: an integer division per row costs as much as
@@ -368,7 +365,7 @@ def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
         target_arr[i] = tg_new
         xn, vn, H, rew, cost, status = reward_cost_status(
             tr, x_prev[i], v_prev[i], x[i], v[i], H_raw[i], x_delayed, v_delayed, tg, tg_new,
-            min(max(actions[i], -1.0), 1.0), ph.delta, ph.gamma, ph.q, qm)
+            a_c[i], ph.delta, ph.gamma, ph.q, qm)
         x[i] = xn
         v[i] = vn
         buf_x[j, i] = xn
@@ -392,132 +389,98 @@ def _finish(actions, physics, task, state, rows, obs, q_mode, per_row):
         _observation_row(obs, i, code, xn, vn, c[i], s[i], x_delayed, v_delayed, tg_new,
                          tr.x_bound, tr.v_bound)
     r0 = rows[0]
-    return 0, n_done, r0.reward, r0.energy, r0.cost, r0.status, r0.target, r0.x, r0.v
+    return (0, n_done, r0.reward, r0.energy, r0.cost, r0.u, r0.saturated, r0.status, r0.target,
+            r0.x, r0.v, r0.t, r0.well, r0.in_well, r0.terminated, r0.truncated)
 
 
-def _make_closed_loop(p_mode, q_mode, per_row, probed):
+@njit(cache=True, inline="always")
+def refused(bad):
+    """The step kernel's result when ``bad`` actions were not finite (nothing moved)."""
+    return (bad, 0, 0.0, 0.0, 0.0, 0.0, False, 0, 0.0, 0.0, 0.0, 0.0, 0, False, False, False)
+
+
+def _make_closed_loop(p_mode, q_mode, per_row):
     # Closure over ints and bools only: numba compiles them as constants (the power branches
     # fold away and the shared-physics RK4 loop vectorises) and keys its on-disk cache on them.
-    # p_mode = q_mode = -1: the modes are read from the physics record at run time.
+    # p_mode = q_mode = RUN_TIME: the modes are read from the physics record at run time.
     # Steps 1, 3 and 4 are the helpers above (3 inlined: the modes must be constants there for
-    # SIMD; 1 and 4 plain calls, compiled once for every mode pair); the probed kernel differs
-    # in step 2 only.
-    if probed:
-        def closed_loop_probed_step(actions, physics, task, state, rows, obs, probe):
-            tk = task[0]
-            bad = _hold(actions, tk.u_max, state, rows)
-            if bad:
-                return bad, 0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
-            ph = physics[0]
-            if p_mode >= 0:
-                integrate_probed(state, probe, ph, tk.h, tk.substeps, p_mode, q_mode)
-            else:
-                integrate_probed(state, probe, ph, tk.h, tk.substeps, ph.p_mode, ph.q_mode)
-            _energies(physics, state, p_mode, q_mode, False)
-            return _finish(actions, physics, task, state, rows, obs, q_mode, False)
-        return closed_loop_probed_step
-
+    # SIMD; 1 and 4 plain calls, compiled once for every mode pair).
     def closed_loop_step(actions, physics, task, state, rows, obs):
         tk = task[0]
-        bad = _hold(actions, tk.u_max, state, rows)
+        bad = hold(actions, tk.u_max, state, rows)
         if bad:
-            return bad, 0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
-        # 2. RK4 substeps under zero-order hold, written here: the branches are on the closure's
-        # constants, which numba prunes before it inlines the RK4 loops (an inline helper
-        # holding all three forms doubled the cold compile time)
+            return refused(bad)
+        # 2. the RK4 substeps under zero-order hold: dynamics.advance, the one substep loop
         h = tk.h
         substeps = tk.substeps
         x, v, c, s, u = state.x, state.v, state.c, state.s, state.work_u
         n_rows = x.shape[0]
-        if per_row:
+        if per_row:  # each row its own physics, modes read at run time
             for i in range(n_rows):
                 ph = physics[i]
-                w = ph.omega
-                ch = math.cos(0.5 * w * h)
-                sh = math.sin(0.5 * w * h)
-                xi, vi, ci, si = x[i], v[i], c[i], s[i]
-                for _ in range(substeps):
-                    xi, vi, ci, si = _rk4(xi, vi, ci, si, u[i], h, ch, sh, ph.alpha, ph.p,
-                                          ph.q - 1.0, ph.delta, ph.gamma, ph.mu, ph.p_mode,
-                                          ph.q_mode)
-                x[i] = xi
-                v[i] = vi
-                c[i] = ci
-                s[i] = si
-        elif p_mode < 0:  # one physics row, modes read at run time (generic kernel)
+                ch = math.cos(0.5 * ph.omega * h)
+                sh = math.sin(0.5 * ph.omega * h)
+                advance(x, v, c, s, u, h, substeps, ch, sh, ph, ph.p_mode, ph.q_mode, i, i + 1,
+                        False)
+        elif p_mode == RUN_TIME:  # one physics row, modes read at run time (generic kernel)
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
             sh = math.sin(0.5 * ph.omega * h)
-            _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
-                        ph.delta, ph.gamma, ph.mu, ph.p_mode, ph.q_mode, 0, n_rows)
+            advance(x, v, c, s, u, h, substeps, ch, sh, ph, ph.p_mode, ph.q_mode, 0, n_rows,
+                    False)
         else:
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
             sh = math.sin(0.5 * ph.omega * h)
             # rows in lockstep (one forcing phase: reset together, never since) share the
             # phase rotation, bitwise the same as rotating each row's copy
-            c0 = c[0]
-            s0 = s[0]
             shared = True
             for i in range(n_rows):
-                if c[i] != c0 or s[i] != s0:
+                if c[i] != c[0] or s[i] != s[0]:
                     shared = False
                     break
-            if shared:
-                c1, s1 = _batch_loop_shared_phase(x, v, u, c0, s0, h, substeps, ch, sh,
-                                                  ph.alpha, ph.p, ph.q - 1.0, ph.delta,
-                                                  ph.gamma, ph.mu, p_mode, q_mode)
-                for i in range(n_rows):
-                    c[i] = c1
-                    s[i] = s1
-            else:
-                _batch_loop(x, v, c, s, u, h, substeps, ch, sh, ph.alpha, ph.p, ph.q - 1.0,
-                            ph.delta, ph.gamma, ph.mu, p_mode, q_mode, 0, n_rows)
-        _energies(physics, state, p_mode, q_mode, per_row)
-        return _finish(actions, physics, task, state, rows, obs, q_mode, per_row)
+            advance(x, v, c, s, u, h, substeps, ch, sh, ph, p_mode, q_mode, 0, n_rows, shared)
+        energies(physics, state, p_mode, q_mode, per_row)
+        return finish(physics, task, state, rows, obs, q_mode, per_row)
     return closed_loop_step
 
 
-def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False, probed: bool = False):
+def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False):
     """The compiled ``closed_loop_step(actions, physics, task, state, rows, obs)`` kernel.
 
-    ``p_mode, q_mode`` ([`dwo_env.dynamics.power_mode`][dwo_env.dynamics.power_mode] of p and q - 1) are compiled in as
-    constants: the RK4 loop over the rows then has no power branches and vectorises (SIMD).
-    ``per_row``: ``physics`` and ``task`` have one row per state row (domain randomization;
-    the modes are read per row and the loop is not vectorised); otherwise their row 0 serves
-    every state row. Every row gets exactly the floating point operations of the same step
-    on its own, so a row of a batch and a single env agree bitwise.
+    ``p_mode, q_mode`` ([`dwo_env.dynamics.power_mode`][dwo_env.dynamics.power_mode] of p and
+    q - 1) are compiled in as constants when [`dwo_env.dynamics.kernel_modes`][dwo_env.dynamics.kernel_modes]
+    specialises them: the RK4 loop over the rows then has no power branches and vectorises
+    (SIMD); other pairs (and every ``per_row`` kernel) share one generic kernel that reads the
+    modes from ``physics`` at run time. ``per_row``: ``physics`` and ``task`` have one row per
+    state row (domain randomization; the loop is not vectorised); otherwise their row 0 serves
+    every state row. Every row gets exactly the floating point operations of the same step on
+    its own, so a row of a batch and a single env agree bitwise.
 
     Arguments, all in place: ``actions`` (N,) float64 normalized actions (finite; clipped
-    here), ``physics`` [`PHYSICS_DTYPE`][dwo_env.core], ``task`` [`TASK_DTYPE`][dwo_env.core], ``state`` the
-    [`BatchState`][dwo_env.core.BatchState]'s kernel handle ([`state_handle`][dwo_env.core.state_handle]; advanced), ``rows`` (N,)
-    [`STEP_DTYPE`][dwo_env.core] and ``obs`` (N, obs_dim) float32 (filled). Returns ``(n_bad, n_done,
-    reward, energy, cost, status, target, x, v)``: the number of non-finite actions (when it
-    is not 0 nothing was changed; the envs raise), of rows that terminated or were truncated,
-    and row 0's results (the single env reads them from the return value: one tuple instead
-    of a read of the structured row, ~1.5 us less per step).
+    here, by [`hold`][dwo_env.core.hold]), ``physics`` [`PHYSICS_DTYPE`][dwo_env.dynamics],
+    ``task`` [`TASK_DTYPE`][dwo_env.core], ``state`` the [`BatchState`][dwo_env.core.BatchState]'s
+    kernel handle ([`state_handle`][dwo_env.core.state_handle]; advanced), ``rows`` (N,)
+    [`STEP_DTYPE`][dwo_env.core] and ``obs`` (N, obs_dim) float32 (filled). Returns ``(n_bad,
+    n_done, *row 0)``: the number of non-finite actions (when it is not 0 nothing was changed;
+    the envs raise), of rows that terminated or were truncated, and row 0's
+    [`RESULT_FIELDS`][dwo_env.core] (the single env reads its results from there).
 
-    ``probed``: the closed-loop diagnostics' kernel, ``closed_loop_probed_step(actions, physics,
-    task, state, rows, obs, probe)`` with a [`dwo_env.probe.Probe`][dwo_env.probe.Probe]: the same steps with
-    the probe's records between the RK4 substeps (section, trajectory, x extremes, Lyapunov
-    renormalisation) and the phase re-anchored at period ends; rows in lockstep, one
-    physics row (see [`dwo_env.probe`][dwo_env.probe]).
-
-    Mode pairs outside [`dwo_env.dynamics.SPECIALISED_MODES`][dwo_env.dynamics] (and every ``per_row``
-    kernel) share one generic kernel that reads the modes from ``physics`` at run time.
+    The step is [`hold`][dwo_env.core.hold], [`dwo_env.dynamics.advance`][dwo_env.dynamics.advance]
+    over the ``task.substeps`` RK4 steps, [`energies`][dwo_env.core.energies] and
+    [`finish`][dwo_env.core.finish]: public so that a kernel with other records between the
+    substeps (the closed-loop diagnostics' probed kernel, `analysis._probe`) is built from the
+    same steps. (A hook passed into this factory would be a numba dispatcher in the closure or
+    the arguments, and either makes numba miss its on-disk cache in every new process.)
     """
-    from .dynamics import SPECIALISED_MODES
-
-    if per_row and probed:
-        raise ValueError("a probed kernel takes one physics row (per_row=False)")
-    if per_row or (int(p_mode), int(q_mode)) not in SPECIALISED_MODES:
-        return _compiled_closed_loop(-1, -1, bool(per_row), bool(probed))
-    return _compiled_closed_loop(int(p_mode), int(q_mode), False, bool(probed))
+    if per_row:
+        return _compiled_closed_loop(RUN_TIME, RUN_TIME, True)
+    return _compiled_closed_loop(*kernel_modes(p_mode, q_mode), False)
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled_closed_loop(p_mode: int, q_mode: int, per_row: bool, probed: bool):
-    return njit(cache=True)(_make_closed_loop(p_mode, q_mode, per_row, probed))
+def _compiled_closed_loop(p_mode: int, q_mode: int, per_row: bool):
+    return njit(cache=True)(_make_closed_loop(p_mode, q_mode, per_row))
 
 
 def entry_point(kernel, *args):

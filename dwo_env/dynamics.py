@@ -1,24 +1,59 @@
-"""Numba kernels of the forced double-well oscillator (no Gymnasium here).
+"""Numba kernels of the forced double-well oscillator (no Gymnasium here): the one RK4 step and
+the one substep loop that every integrating kernel of the project calls.
 
     x' = v
     v' = -alpha*sgn(v)|v|^p - delta*x - gamma*sgn(x)|x|^(q-1) + mu*cos(omega*t) + u
 
 Conventions
 -----------
-* Kernels take floats, ints and float64 arrays only: the packed parameters
-  ``P = params.as_array() = [alpha, p, q, delta, gamma, mu, omega]`` and two "power modes"
-  ``pm`` (for the damping exponent p) and ``qm`` (for the restoring exponent q - 1), see
-  [`power_mode`][dwo_env.dynamics.power_mode]. The modes select sqrt or integer powers for the common exponents
-  (p in {0, 0.5, 1, 1.5, 2, 3}, q in {1, 1.5, 2, 2.5, 3, 4}); the general case uses ``pow``.
+* **The physics is one named record** ``ph`` with the fields ``alpha, p, q, delta, gamma, mu,
+  omega``: a row of a [`PHYSICS_DTYPE`][dwo_env.dynamics] array
+  ([`physics_record`][dwo_env.dynamics.physics_record], which also carries the power modes
+  ``p_mode, q_mode``), or a [`Physics`][dwo_env.dynamics.Physics] tuple of the same fields (the
+  open-loop lanes, which hold the constants per lane as arrays). Reading a field of the record
+  inside the RK4 loop costs nothing against passing the constants as scalars (measured: same
+  ns per step, bitwise the same states).
+* **Power modes** ``pm`` (damping exponent p) and ``qm`` (restoring exponent q - 1) are the codes
+  of [`power_mode`][dwo_env.dynamics.power_mode]: 1..6 select sqrt or integer powers for the
+  common exponents (p in {0, 0.5, 1, 1.5, 2, 3}, q in {1, 1.5, 2, 2.5, 3, 4}), 0 the general
+  ``pow``. One convention for every kernel factory: a mode code passed to a factory is compiled
+  in as a constant (LLVM drops the power branches and vectorises the row loop);
+  [`RUN_TIME`][dwo_env.dynamics] (-1) makes the kernel read the modes from the physics
+  record at run time (the generic, branchy kernel). [`kernel_modes`][dwo_env.dynamics.kernel_modes]
+  is the envs' and the batched kernels' rule: the pairs of ``SPECIALISED_MODES`` compiled in,
+  any other pair at run time.
 * The damping is written ``copysign(|v|^p, v)``: for p < 1 the textbook form
   ``v*|v|^(p-1)`` is 0*inf = NaN at v = 0. For p = 0 (dry friction) the damping is
   ``alpha*sign(v)`` with sign(0) = 0.
-* Fixed-step classical RK4; the control ``u`` is held constant over a step (zero-order hold),
-  the forcing is evaluated at the stage times t, t + h/2, t + h. The forcing phase
-  ``(c, s) = (cos(omega*t), sin(omega*t))`` is advanced by rotation (angle-addition formulas)
-  so no transcendental function is called per RK4 stage.
-* The batched kernels use a structure-of-arrays layout (one array per state variable) with the
-  loop over trajectories innermost, so LLVM vectorises it (SIMD) for the specialised powers.
+* Fixed-step classical RK4 ([`rk4`][dwo_env.dynamics.rk4]); the control ``u`` is held constant
+  over a step (zero-order hold), the forcing is evaluated at the stage times t, t + h/2, t + h.
+  The forcing phase ``(c, s) = (cos(omega*t), sin(omega*t))`` is advanced by rotation
+  ([`stage_phases`][dwo_env.dynamics.stage_phases]) so no transcendental function is called per
+  RK4 stage.
+* The substep loop ([`advance`][dwo_env.dynamics.advance]) uses a structure-of-arrays layout (one
+  array per state variable) with the loop over rows innermost, so LLVM vectorises it (SIMD) for
+  the specialised powers.
+
+Who calls what
+--------------
+[`advance`][dwo_env.dynamics.advance] (and through it [`rk4`][dwo_env.dynamics.rk4]) is the
+substep loop of the batched kernels here ([`batch_kernel`][dwo_env.dynamics.batch_kernel],
+[`rk4_batch`][dwo_env.dynamics.rk4_batch]), of the envs' step kernel
+([`dwo_env.core.closed_loop_kernel`][dwo_env.core.closed_loop_kernel]: lockstep, own-phase and
+per-row paths) and of the closed-loop diagnostics' probed interval (`analysis._probe`, one
+substep at a time with its records in between). The variants that remain, each calling
+[`rk4`][dwo_env.dynamics.rk4] (or its stages) and written apart for a reason:
+
+* [`integrate`][dwo_env.dynamics.integrate]: one trajectory stored at every step, its phase
+  recomputed from ``t_k = t0 + k*h`` at each step (no drift over very long runs);
+* the open-loop lanes (`analysis._lanes`): per-lane physics (arrays, so
+  [`Physics`][dwo_env.dynamics.Physics] tuples per lane), a companion trajectory advanced in the
+  same loop iteration, blocks distributed by ``prange``, the phase re-anchored every period;
+* the tangent kernels (`analysis._tangent`, the period-map Jacobian of
+  `analysis.periodic_orbits`): they integrate the variational equations too, so they need the
+  four stage states, which [`rk4`][dwo_env.dynamics.rk4] does not return; they repeat its stages
+  with [`accel`][dwo_env.dynamics.accel] and [`stage_phases`][dwo_env.dynamics.stage_phases]
+  (the same operations in the same order, so the state is bitwise the same).
 
 Convergence: RK4 is 4th order for smooth fields (p = 1 or an integer p, q >= 3, ...). For
 0 < p < 1 the damping is only Hoelder-continuous at v = 0 and the observed global order drops to
@@ -29,14 +64,26 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 __all__ = [
+    "PHYSICS_DTYPE",
+    "Physics",
+    "physics_record",
+    "set_physics_row",
+    "RUN_TIME",
+    "SPECIALISED_MODES",
     "power_mode",
-    "modes",
+    "kernel_modes",
     "sgnpow",
+    "accel",
+    "stage_phases",
+    "rotate",
+    "rk4",
+    "advance",
     "double_well_rhs",
     "double_well_rhs_numpy",
     "rk4_step",
@@ -45,6 +92,38 @@ __all__ = [
     "batch_kernel",
     "simulate",
 ]
+
+#: One row of oscillator constants (the fields of [`Physics`][dwo_env.dynamics.Physics]) and the
+#: power modes ``p_mode``/``q_mode`` of ``sgn(v)|v|^p`` and ``sgn(x)|x|^(q-1)``
+#: ([`power_mode`][dwo_env.dynamics.power_mode]).
+PHYSICS_DTYPE = np.dtype([
+    ("alpha", "f8"), ("p", "f8"), ("q", "f8"), ("delta", "f8"), ("gamma", "f8"), ("mu", "f8"),
+    ("omega", "f8"), ("p_mode", "i8"), ("q_mode", "i8"),
+])
+
+
+class Physics(NamedTuple):
+    """The oscillator constants as the RK4 step reads them (the fields of a
+    [`PHYSICS_DTYPE`][dwo_env.dynamics] row without the modes): a kernel builds one
+    from per-lane arrays; numba passes it by value (free after inlining)."""
+
+    alpha: float
+    p: float
+    q: float
+    delta: float
+    gamma: float
+    mu: float
+    omega: float
+
+
+#: Factory mode argument: read the power modes from the physics record at run time.
+RUN_TIME = -1
+
+#: Power-mode pairs compiled as constants by [`kernel_modes`][dwo_env.dynamics.kernel_modes]:
+#: LLVM drops the power branches and vectorises the row loop (SIMD). Other pairs use the generic
+#: kernel (modes read at run time).
+SPECIALISED_MODES = frozenset({(2, 4), (2, 5), (2, 6), (3, 4), (3, 5), (3, 6), (5, 4), (5, 5),
+                               (5, 6), (3, 3)})
 
 # Power modes: code -> exponent (see sgnpow).
 _MODE_EXPONENTS = {1: 0.0, 2: 0.5, 3: 1.0, 4: 1.5, 5: 2.0, 6: 3.0}
@@ -58,9 +137,27 @@ def power_mode(exponent: float) -> int:
     return 0
 
 
-def modes(P: np.ndarray) -> tuple[int, int]:
-    """``(pm, qm)``: power modes of the damping exponent p and the restoring exponent q - 1."""
-    return power_mode(float(P[1])), power_mode(float(P[2]) - 1.0)
+def kernel_modes(pm: int, qm: int) -> tuple[int, int]:
+    """The modes a kernel factory compiles in for power modes ``(pm, qm)``: the pair itself if it
+    is in ``SPECIALISED_MODES``, else ``(RUN_TIME, RUN_TIME)`` (the generic kernel)."""
+    key = (int(pm), int(qm))
+    return key if key in SPECIALISED_MODES else (RUN_TIME, RUN_TIME)
+
+
+def physics_record(params, rows: int = 1) -> np.ndarray:
+    """A [`PHYSICS_DTYPE`][dwo_env.dynamics] array of ``rows`` copies of ``params``
+    (an [`OscillatorParams`][dwo_env.params.OscillatorParams]), power modes included."""
+    rec = np.zeros(rows, dtype=PHYSICS_DTYPE)
+    set_physics_row(rec, slice(None), params)
+    return rec
+
+
+def set_physics_row(rec: np.ndarray, i, params) -> None:
+    """Write ``params`` into row(s) ``i`` of a physics record (modes included)."""
+    for name in Physics._fields:
+        rec[name][i] = float(getattr(params, name))
+    rec["p_mode"][i] = power_mode(float(params.p))
+    rec["q_mode"][i] = power_mode(float(params.q) - 1.0)
 
 
 @njit(cache=True, inline="always")
@@ -82,29 +179,15 @@ def sgnpow(y, e, mode):
 
 
 @njit(cache=True, inline="always")
-def _accel(x, v, c, u, alpha, p, qe, delta, gamma, mu, pm, qm):
-    """Acceleration with forcing phase cosine ``c = cos(omega*t)`` and control ``u``."""
-    return -alpha * sgnpow(v, p, pm) - delta * x - gamma * sgnpow(x, qe, qm) + mu * c + u
-
-
-@njit(cache=True)
-def double_well_rhs(t, x, v, u, P, pm, qm):
-    """Vector field ``(x', v')`` at time ``t`` with control ``u`` (reference form, calls cos)."""
-    c = math.cos(P[6] * t)
-    return v, _accel(x, v, c, u, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], pm, qm)
-
-
-def double_well_rhs_numpy(t, y, P, u=0.0):
-    """NumPy twin of [`double_well_rhs`][dwo_env.dynamics.double_well_rhs] for ``scipy.integrate.solve_ivp`` (``y = [x, v]``)."""
-    alpha, p, q, delta, gamma, mu, omega = (float(a) for a in P)
-    x, v = y
-    damp = np.copysign(np.abs(v) ** p, v) if p > 0 else np.sign(v)
-    restore = np.copysign(np.abs(x) ** (q - 1.0), x) if q > 1 else np.sign(x)
-    return np.array([v, -alpha * damp - delta * x - gamma * restore + mu * np.cos(omega * t) + u])
+def accel(x, v, c, u, ph, pm, qm):
+    """Acceleration ``v'`` at ``(x, v)`` with forcing phase cosine ``c = cos(omega*t)``, control
+    ``u``, physics record ``ph`` and power modes ``pm, qm``."""
+    return (-ph.alpha * sgnpow(v, ph.p, pm) - ph.delta * x - ph.gamma * sgnpow(x, ph.q - 1.0, qm)
+            + ph.mu * c + u)
 
 
 @njit(cache=True, inline="always")
-def _stage_phases(c, s, ch, sh):
+def stage_phases(c, s, ch, sh):
     """The forcing phase at the RK4 stage times t + h/2 and t + h from ``(c, s)`` at t: two
     rotations by ``(ch, sh) = (cos, sin)(omega*h/2)``. Returns ``cm, sm, ce, se``; every RK4
     kernel (state, tangent, phase alone) advances the phase through it."""
@@ -114,41 +197,110 @@ def _stage_phases(c, s, ch, sh):
 
 
 @njit(cache=True, inline="always")
-def _rk4(x, v, c, s, u, h, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm):
-    """One RK4 step from phase (c, s) at t; (ch, sh) rotate by omega*h/2. Returns x, v, c, s at t+h."""
+def rotate(c, s, ch, sh):
+    """The phase one RK4 step on (the end phase of [`stage_phases`][dwo_env.dynamics.stage_phases],
+    as in [`rk4`][dwo_env.dynamics.rk4])."""
+    _, _, ce, se = stage_phases(c, s, ch, sh)
+    return ce, se
+
+
+@njit(cache=True, inline="always")
+def rk4(x, v, c, s, u, h, ch, sh, ph, pm, qm):
+    """The one RK4 step: from ``(x, v)`` and phase ``(c, s)`` at t, control ``u`` held, step
+    ``h``, ``(ch, sh) = (cos, sin)(omega*h/2)``, physics record ``ph``, power modes ``pm, qm``.
+    Returns ``x, v, c, s`` at t + h."""
     hh = 0.5 * h
-    cm, _, ce, se = _stage_phases(c, s, ch, sh)
+    cm, _, ce, se = stage_phases(c, s, ch, sh)
     k1x = v
-    k1v = _accel(x, v, c, u, alpha, p, qe, delta, gamma, mu, pm, qm)
+    k1v = accel(x, v, c, u, ph, pm, qm)
     k2x = v + hh * k1v
-    k2v = _accel(x + hh * k1x, k2x, cm, u, alpha, p, qe, delta, gamma, mu, pm, qm)
+    k2v = accel(x + hh * k1x, k2x, cm, u, ph, pm, qm)
     k3x = v + hh * k2v
-    k3v = _accel(x + hh * k2x, k3x, cm, u, alpha, p, qe, delta, gamma, mu, pm, qm)
+    k3v = accel(x + hh * k2x, k3x, cm, u, ph, pm, qm)
     k4x = v + h * k3v
-    k4v = _accel(x + h * k3x, k4x, ce, u, alpha, p, qe, delta, gamma, mu, pm, qm)
+    k4v = accel(x + h * k3x, k4x, ce, u, ph, pm, qm)
     h6 = h / 6.0
     xn = x + h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
     vn = v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
     return xn, vn, ce, se
 
 
+@njit(cache=True, inline="always")
+def advance(x, v, c, s, u, h, n, ch, sh, ph, pm, qm, lo, hi, shared):
+    """The one substep loop: rows ``lo..hi-1`` of ``x, v`` (forcing phase ``c, s``, held
+    controls ``u``) advanced by ``n`` RK4 steps of size ``h``, in place.
+
+    Steps outer, rows inner (what LLVM vectorises; separate scalar stores, not a tuple target,
+    keep it vectorisable). ``shared``: the rows are in lockstep (one forcing phase, that of row
+    ``lo``): the phase is rotated once per step for all rows instead of once per row (the same
+    operations, so bitwise the same states) and written back to every row at the end. Every row
+    gets exactly the floating point operations of ``n`` successive [`rk4`][dwo_env.dynamics.rk4]
+    steps on its own.
+    """
+    if shared:
+        cs = c[lo]
+        ss = s[lo]
+        for _ in range(n):
+            for i in range(lo, hi):
+                xi, vi, _, _ = rk4(x[i], v[i], cs, ss, u[i], h, ch, sh, ph, pm, qm)
+                x[i] = xi
+                v[i] = vi
+            cs, ss = rotate(cs, ss, ch, sh)
+        for i in range(lo, hi):
+            c[i] = cs
+            s[i] = ss
+    else:
+        for _ in range(n):
+            for i in range(lo, hi):
+                xi, vi, ci, si = rk4(x[i], v[i], c[i], s[i], u[i], h, ch, sh, ph, pm, qm)
+                x[i] = xi
+                v[i] = vi
+                c[i] = ci
+                s[i] = si
+
+
 @njit(cache=True)
-def rk4_step(t, x, v, u, h, P, pm, qm):
-    """One RK4 step of size ``h`` from ``(x, v)`` at time ``t`` with constant control ``u``."""
-    w = P[6]
-    xn, vn, _, _ = _rk4(x, v, math.cos(w * t), math.sin(w * t), u, h, math.cos(0.5 * w * h),
-                        math.sin(0.5 * w * h), P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], pm, qm)
+def double_well_rhs(t, x, v, u, physics):
+    """Vector field ``(x', v')`` at time ``t`` with control ``u`` (reference form, calls cos);
+    ``physics`` a [`PHYSICS_DTYPE`][dwo_env.dynamics] array (row 0 and its modes)."""
+    ph = physics[0]
+    c = math.cos(ph.omega * t)
+    return v, accel(x, v, c, u, ph, ph.p_mode, ph.q_mode)
+
+
+def double_well_rhs_numpy(t, y, params, u=0.0):
+    """NumPy twin of [`double_well_rhs`][dwo_env.dynamics.double_well_rhs] for
+    ``scipy.integrate.solve_ivp`` (``y = [x, v]``, ``params`` an
+    [`OscillatorParams`][dwo_env.params.OscillatorParams])."""
+    alpha, p, q, delta, gamma, mu, omega = (float(getattr(params, f)) for f in Physics._fields)
+    x, v = y
+    damp = np.copysign(np.abs(v) ** p, v) if p > 0 else np.sign(v)
+    restore = np.copysign(np.abs(x) ** (q - 1.0), x) if q > 1 else np.sign(x)
+    return np.array([v, -alpha * damp - delta * x - gamma * restore + mu * np.cos(omega * t) + u])
+
+
+@njit(cache=True)
+def rk4_step(t, x, v, u, h, physics):
+    """One RK4 step of size ``h`` from ``(x, v)`` at time ``t`` with constant control ``u``;
+    ``physics`` a [`PHYSICS_DTYPE`][dwo_env.dynamics] array (row 0 and its modes)."""
+    ph = physics[0]
+    w = ph.omega
+    xn, vn, _, _ = rk4(x, v, math.cos(w * t), math.sin(w * t), u, h, math.cos(0.5 * w * h),
+                       math.sin(0.5 * w * h), ph, ph.p_mode, ph.q_mode)
     return xn, vn
 
 
 @njit(cache=True)
-def integrate(x0, v0, t0, h, n, P, pm, qm, out_x, out_v):
+def integrate(x0, v0, t0, h, n, physics, out_x, out_v):
     """Fill ``out_x[0..n]``, ``out_v[0..n]`` with ``n`` RK4 steps (u = 0) from ``(x0, v0)`` at ``t0``.
 
+    ``physics``: a [`PHYSICS_DTYPE`][dwo_env.dynamics] array (row 0 and its modes).
     The phase at the start of each step is computed from ``t_k = t0 + k*h`` (no drift over long
     runs); within a step it is rotated.
     """
-    alpha, p, qe, delta, gamma, mu, w = P[0], P[1], P[2] - 1.0, P[3], P[4], P[5], P[6]
+    ph = physics[0]
+    pm, qm = ph.p_mode, ph.q_mode
+    w = ph.omega
     ch = math.cos(0.5 * w * h)
     sh = math.sin(0.5 * w * h)
     x, v = x0, v0
@@ -156,67 +308,23 @@ def integrate(x0, v0, t0, h, n, P, pm, qm, out_x, out_v):
     out_v[0] = v
     for k in range(n):
         t = t0 + k * h
-        x, v, _, _ = _rk4(x, v, math.cos(w * t), math.sin(w * t), 0.0, h, ch, sh,
-                          alpha, p, qe, delta, gamma, mu, pm, qm)
+        x, v, _, _ = rk4(x, v, math.cos(w * t), math.sin(w * t), 0.0, h, ch, sh, ph, pm, qm)
         out_x[k + 1] = x
         out_v[k + 1] = v
 
 
-@njit(cache=True, inline="always")
-def _batch_loop(x, v, c, s, u, h, n, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm, lo, hi):
-    # Steps outer, trajectories inner: the inner loop is what LLVM vectorises. Separate scalar
-    # stores (not a tuple target) keep it vectorisable.
-    for _ in range(n):
-        for i in range(lo, hi):
-            xi, vi, ci, si = _rk4(x[i], v[i], c[i], s[i], u[i], h, ch, sh,
-                                  alpha, p, qe, delta, gamma, mu, pm, qm)
-            x[i] = xi
-            v[i] = vi
-            c[i] = ci
-            s[i] = si
-
-
-@njit(cache=True, inline="always")
-def _rotate(c, s, ch, sh):
-    """The phase one RK4 step on ([`_stage_phases`][dwo_env.dynamics], as in [`_rk4`][dwo_env.dynamics])."""
-    _, _, ce, se = _stage_phases(c, s, ch, sh)
-    return ce, se
-
-
-@njit(cache=True, inline="always")
-def _batch_loop_shared_phase(x, v, u, c, s, h, n, ch, sh, alpha, p, qe, delta, gamma, mu, pm, qm):
-    """[`_batch_loop`][dwo_env.dynamics] for trajectories that all have the forcing phase ``(c, s)``: the
-    phase is rotated once per step for the batch instead of once per trajectory (the same
-    operations, so bitwise the same states). Returns the phase after the ``n`` steps."""
-    for _ in range(n):
-        for i in range(x.shape[0]):
-            xi, vi, _, _ = _rk4(x[i], v[i], c, s, u[i], h, ch, sh,
-                                alpha, p, qe, delta, gamma, mu, pm, qm)
-            x[i] = xi
-            v[i] = vi
-        c, s = _rotate(c, s, ch, sh)
-    return c, s
-
-
 def _make_batch(p_mode, q_mode):
     # p_mode, q_mode: ints closed over, compiled as constants (and part of numba's cache key);
-    # -1 reads the modes at run time (the generic, branchy kernel)
-    def batch(x, v, c, s, u, h, n, P, pm, qm):
-        ch = math.cos(0.5 * P[6] * h)
-        sh = math.sin(0.5 * P[6] * h)
-        if p_mode < 0:
-            _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5],
-                        pm, qm, 0, x.shape[0])
+    # RUN_TIME reads the modes from the record (the generic, branchy kernel)
+    def batch(x, v, c, s, u, h, n, physics):
+        ph = physics[0]
+        ch = math.cos(0.5 * ph.omega * h)
+        sh = math.sin(0.5 * ph.omega * h)
+        if p_mode == RUN_TIME:
+            advance(x, v, c, s, u, h, n, ch, sh, ph, ph.p_mode, ph.q_mode, 0, x.shape[0], False)
         else:
-            _batch_loop(x, v, c, s, u, h, n, ch, sh, P[0], P[1], P[2] - 1.0, P[3], P[4], P[5],
-                        p_mode, q_mode, 0, x.shape[0])
+            advance(x, v, c, s, u, h, n, ch, sh, ph, p_mode, q_mode, 0, x.shape[0], False)
     return batch
-
-
-#: Power-mode pairs compiled as constants: LLVM drops the power branches and vectorises the
-#: trajectory loop (SIMD). Other pairs use the generic kernel (modes read at run time).
-SPECIALISED_MODES = frozenset({(2, 4), (2, 5), (2, 6), (3, 4), (3, 5), (3, 6), (5, 4), (5, 5),
-                               (5, 6), (3, 3)})
 
 
 @functools.lru_cache(maxsize=None)
@@ -225,26 +333,28 @@ def _compiled_batch(p_mode: int, q_mode: int):
 
 
 def batch_kernel(pm: int, qm: int):
-    """The batched RK4 kernel for power modes ``(pm, qm)``: specialised (SIMD) or generic.
+    """The batched RK4 kernel ``kernel(x, v, c, s, u, h, n, physics)`` for power modes ``(pm, qm)``:
+    specialised (SIMD) or generic ([`kernel_modes`][dwo_env.dynamics.kernel_modes]).
 
-    All have the signature of [`rk4_batch`][dwo_env.dynamics.rk4_batch] and give bitwise the same results; each
-    specialisation is compiled (and cached on disk) on first use.
+    All have the signature of [`rk4_batch`][dwo_env.dynamics.rk4_batch] and give bitwise the
+    same results; each specialisation is compiled (and cached on disk) on first use.
     """
-    key = (int(pm), int(qm))
-    return _compiled_batch(*key) if key in SPECIALISED_MODES else _compiled_batch(-1, -1)
+    return _compiled_batch(*kernel_modes(pm, qm))
 
 
-def rk4_batch(x, v, c, s, u, h, n, P, pm, qm):
+def rk4_batch(x, v, c, s, u, h, n, physics):
     """Advance every trajectory ``i`` by ``n`` RK4 steps of size ``h``, in place.
 
     ``x, v`` are the states, ``c, s`` the forcing phase ``cos, sin(omega*t_i)`` (advanced in
-    place by rotation), ``u`` the controls held over the interval (float64 arrays, same length).
-    Trajectory ``i`` gets exactly the floating point operations of ``n`` successive ``_rk4``
-    steps on its own, so
-    batched and single results agree bitwise (sqrt, copysign, + and * are exactly
-    rounded, SIMD or not). Hot loops should fetch the kernel once with [`batch_kernel`][dwo_env.dynamics.batch_kernel].
+    place by rotation), ``u`` the controls held over the interval (float64 arrays, same length),
+    ``physics`` a [`PHYSICS_DTYPE`][dwo_env.dynamics] array (row 0 serves every
+    trajectory). Trajectory ``i`` gets exactly the floating point operations of ``n`` successive
+    [`rk4`][dwo_env.dynamics.rk4] steps on its own, so batched and single results agree bitwise
+    (sqrt, copysign, + and * are exactly rounded, SIMD or not). Hot loops should fetch the kernel
+    once with [`batch_kernel`][dwo_env.dynamics.batch_kernel].
     """
-    batch_kernel(pm, qm)(x, v, c, s, u, float(h), int(n), P, pm, qm)
+    ph = physics[0]
+    batch_kernel(ph["p_mode"], ph["q_mode"])(x, v, c, s, u, float(h), int(n), physics)
 
 
 def simulate(params, x0: float, v0: float, t_end: float, dt: float, t0: float = 0.0):
@@ -291,11 +401,9 @@ def simulate(params, x0: float, v0: float, t_end: float, dt: float, t0: float = 
     n = int(round(ratio))
     if abs(ratio - n) > 1e-9 * max(1.0, ratio):
         raise ValueError(f"(t_end - t0)/dt = {ratio!r} must be an integer number of steps")
-    P = params.as_array()
-    pm, qm = modes(P)
     x = np.empty(n + 1)
     v = np.empty(n + 1)
-    integrate(float(x0), float(v0), float(t0), float(dt), n, P, pm, qm, x, v)
+    integrate(float(x0), float(v0), float(t0), float(dt), n, physics_record(params), x, v)
     t = t0 + dt * np.arange(n + 1, dtype=np.float64)
     t[-1] = t_end
     return t, x, v

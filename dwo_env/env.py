@@ -12,7 +12,7 @@ from gymnasium import spaces
 from . import core, tasks
 from .params import OscillatorParams
 from .settings import (_RESET_OPTIONS, PHASE_LIMIT, SettingsAttributes, _finite_option,
-                       check_action, make_settings, melnikov_info)
+                       as_real_array, make_settings, melnikov_info)
 
 __all__ = ["DoubleWellEnv", "PhasePlaneRenderer"]
 
@@ -182,7 +182,7 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
         self._bind_kernel()
         self._jump = st.task == "jump"
         self._max_steps = st.max_steps
-        self._k = None  # None until reset
+        self._started = False  # until reset
         self._trail: list[tuple[float, float]] = []
         self._u = 0.0
         self._renderer = None
@@ -228,8 +228,8 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
 
     @property
     def t(self) -> float:
-        """Current time ``t0 + k*dt``."""
-        return self._t0 + self._k * self._dt
+        """Current time ``t0 + k*dt`` (the kernel's state: reset time and step count)."""
+        return float(self._state.t0[0] + self._state.k[0] * self._dt)
 
     def _set_u_max(self, settings):
         """A new force bound (``env.u_max = ...``): the kernel's task record follows."""
@@ -237,9 +237,9 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
         self._u_max = settings.u_max
         self._task["u_max"] = settings.u_max
 
-    def _info(self, x, v, u, sat, H, target):
-        info = {"t": self._t0 + self._k * self._dt, "x": x, "v": v, "u": u, "saturated": sat,
-                "energy": H, "well": (x > 0) - (x < 0), "in_well": H < 0.0, **self._melnikov}
+    def _reset_info(self, x, v, H, target):
+        info = {"t": self.t, "x": x, "v": v, "u": 0.0, "saturated": False, "energy": H,
+                "well": (x > 0) - (x < 0), "in_well": H < 0.0, **self._melnikov}
         if self._jump:
             info["target_well"] = int(target)
         return info
@@ -265,7 +265,7 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
                     raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1")
                 target0 = float(options["target_well"])
         core.reset_rows(self._state, 0, x0, v0, t0, target0, self.params.omega)
-        self._t0, self._k = t0, 0
+        self._started = True
         self._trail = [(x0, v0)]
         self._u = 0.0
         H = float(core.energy(self._physics, self._state.x, self._state.v, False)[0])
@@ -277,31 +277,31 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
             obs = np.concatenate([obs, self._pobs])
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(x0, v0, 0.0, False, H, target)
+        return obs, self._reset_info(x0, v0, H, target)
 
     def step(self, action):
-        if self._k is None:
+        if not self._started:
             raise RuntimeError("DoubleWellEnv.step() called before reset(); call env.reset() first")
-        # fast path of check_action for the usual (1,) array
+        # the action as given (the kernel clips it, once: core.hold); fast path for the usual
+        # (1,) float array
         if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
             a = float(action[0])
-            if not math.isfinite(a):
-                raise ValueError(f"action={a!r} is not finite; allowed: a finite number (clipped to [-1, 1])")
-            sat = a > 1.0 or a < -1.0
-            if sat:
-                a = 1.0 if a > 1.0 else -1.0
-            u = self._u_max * a
         else:
-            a, u, sat = check_action(action, self._u_max)
+            a = _action_value(action)
+        if not math.isfinite(a):
+            raise ValueError(f"action={a!r} is not finite; allowed: a finite number (clipped to [-1, 1])")
         self._action[0] = a
-        _, _, r, H, cost, status, target, x, v = self._step_kernel(*self._kernel_args)
+        # row 0 of the kernel's output (core.RESULT_FIELDS)
+        (_, _, r, H, cost, u, sat, status, target, x, v, t, well, in_well, terminated,
+         truncated) = self._step_kernel(*self._kernel_args)
         obs = self._obs_row.copy()
         if self._pobs is not None:
             obs = np.concatenate([obs, self._pobs])
-        self._k += 1
-        info = self._info(x, v, u, sat, H, target)
+        info = {"t": t, "x": x, "v": v, "u": u, "saturated": sat, "energy": H, "well": well,
+                "in_well": in_well, **self._melnikov}
+        if self._jump:
+            info["target_well"] = int(target)
         info["cost"] = cost
-        terminated = status != 0
         if terminated:
             info["termination"] = tasks.TERMINATION_REASONS[status]
         if self.render_mode is not None:
@@ -310,7 +310,7 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
             self._u = u
             if self.render_mode == "human":
                 self.render()
-        return obs, r, terminated, self._k >= self._max_steps, info
+        return obs, r, terminated, truncated, info
 
     # ------------------------------------------------------------------ rendering
     def render(self):
@@ -320,7 +320,7 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        if self._k is None:
+        if not self._started:
             raise RuntimeError("render() called before reset()")
         if self._renderer is None:
             self._renderer = PhasePlaneRenderer(human=self.render_mode == "human")
@@ -347,6 +347,16 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._bind_kernel()
+
+
+def _action_value(action) -> float:
+    """One action as a float, not clipped (the step kernel clips it): a real number or a real
+    array of shape (1,) (int or float dtype); a bool, complex, string or object array raises
+    ``TypeError``, another shape ``ValueError`` (the step checks that it is finite)."""
+    arr = as_real_array(action, "action")
+    if arr.shape not in ((1,), ()):
+        raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
+    return float(arr.reshape(-1)[0])
 
 
 #: number of past states drawn by render()

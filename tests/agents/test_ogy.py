@@ -42,12 +42,11 @@ def test_ogy_closed_loop_is_stable_and_force_vanishes_on_the_orbit(flip_saddle):
     assert u == pytest.approx(-float(ogy.K[0] @ dz), rel=1e-9) and u != 0.0
     from dwo_env import dynamics
 
-    A = P.as_array()
-    pm, qm = dynamics.modes(A)
+    A = dynamics.physics_record(P)
     ends = []
     for force in (u, 0.0):
         x, v = np.array([near[0, 0]]), np.array([near[0, 1]])
-        dynamics.rk4_batch(x, v, np.ones(1), np.zeros(1), np.array([force]), P.period / 200, 10, A, pm, qm)
+        dynamics.rk4_batch(x, v, np.ones(1), np.zeros(1), np.array([force]), P.period / 200, 10, A)
         ends.append(np.hypot(x[0] - ogy.ref[1, 0], v[0] - ogy.ref[1, 1]))
     assert ends[0] < ends[1]
 

@@ -6,7 +6,7 @@ import pytest
 
 import dwo_env  # noqa: F401  (registers DoubleWell-v0)
 from dwo_env import OscillatorParams
-from dwo_env.dynamics import modes, rk4_step
+from dwo_env.dynamics import physics_record, rk4_step
 from analysis.lyapunov import max_lyapunov, max_lyapunov_batch
 from analysis.poincare import orbit, poincare_section
 from dwo_env.policies import as_policy, from_callable, from_sb3, zero_policy
@@ -122,15 +122,13 @@ def test_jump_task_observations_match_the_env():
 
 def _zoh_exponent(P, gain, u_max=0.1, m=20, nsub=10):
     """Exact closed-loop exponent of a = -gain*v for the linear oscillator under ZOH + RK4."""
-    A0 = P.as_array()
-    A0[5] = 0.0
-    pm, qm = modes(A0)
+    A0 = physics_record(P.replace(mu=0.0))
     h = P.period / (m * nsub)
 
     def step(z, u):
         x, v = z
         for _ in range(nsub):
-            x, v = rk4_step(0.0, x, v, u, h, A0, pm, qm)
+            x, v = rk4_step(0.0, x, v, u, h, A0)
         return np.array([x, v])
 
     A = np.column_stack([step(np.array([1.0, 0.0]), 0.0), step(np.array([0.0, 1.0]), 0.0)])

@@ -32,15 +32,14 @@ def right_well(P):
 
 def env_map(P, x, v, k, u, M=20, substeps=10):
     """One control interval of the env's map from slice(s) k (arrays, new copies)."""
-    A = P.as_array()
-    pm, qm = dynamics.modes(A)
+    A = dynamics.physics_record(P)
     dt = P.period / M
     x, v = np.array(x, dtype=float), np.array(v, dtype=float)
     t = np.asarray(k) * dt
     c = np.broadcast_to(np.cos(P.omega * t), x.shape).astype(float)
     s = np.broadcast_to(np.sin(P.omega * t), x.shape).astype(float)
-    dynamics.batch_kernel(pm, qm)(x, v, c, s, np.broadcast_to(u, x.shape).astype(float),
-                                  dt / substeps, substeps, A, pm, qm)
+    dynamics.rk4_batch(x, v, c, s, np.broadcast_to(u, x.shape).astype(float), dt / substeps,
+                       substeps, A)
     return x, v
 
 

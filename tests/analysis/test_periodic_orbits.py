@@ -105,7 +105,7 @@ def test_orbit_reintegrated_with_tighter_step_and_dop853(paper_orbits):
     fine = find_periodic_orbits(P, 1, steps_per_period=800, grid=6)
     f = min(fine, key=lambda q: np.linalg.norm(q.points[0] - o.points[0]))
     assert np.linalg.norm(f.points[0] - o.points[0]) < 1e-3
-    sol = solve_ivp(lambda t, y: double_well_rhs_numpy(t, y, P.as_array()), (0.0, P.period),
+    sol = solve_ivp(lambda t, y: double_well_rhs_numpy(t, y, P), (0.0, P.period),
                     f.points[0], method="DOP853", rtol=1e-12, atol=1e-13)
     # the orbit's error e moves the return by (J - I) e, |J - I| ~ 4
     assert np.linalg.norm(sol.y[:, -1] - f.points[0]) < 1e-4

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dwo_env import OscillatorParams, simulate
-from dwo_env.dynamics import modes, rk4_step
+from dwo_env.dynamics import physics_record, rk4_step
 from analysis.poincare import orbit, poincare_section
 from dwo_env.policies import zero_policy
 
@@ -38,11 +38,10 @@ def test_off_grid_phase_is_an_rk4_substep():
     x, v = poincare_section(P, 0.45, 0.1, 10, 4, phase=ph)
     o = orbit(P, 0.45, 0.1, 10, 4)
     h = P.period / 200
-    A = P.as_array()
-    pm, qm = modes(A)
+    A = physics_record(P)
     for k in range(4):
         g = k * 200 + 50
-        xs, vs = rk4_step(o.t[g], o.x[g], o.v[g], 0.0, 0.3 * h, A, pm, qm)
+        xs, vs = rk4_step(o.t[g], o.x[g], o.v[g], 0.0, 0.3 * h, A)
         assert abs(xs - x[k]) < 1e-13 and abs(vs - v[k]) < 1e-13
     # and the section converges with the step (regular orbit; RK4 is order ~1+p for p < 1)
     P = PAPER.replace(mu=0.05)

@@ -53,13 +53,13 @@ def test_termination_off_keeps_integrating_out_of_the_box():
         assert kern(np.zeros(1), phys2, task2, handle2, rows2, obs2)[:2] == (0, 0)
         assert rows["status"][0] == 0 and rows["reward"][0] == rows2["reward"][0]
         assert np.isfinite(rows["reward"][0]) and rows["reward"][0] <= 0.0
-    # the same trajectory from the plain integrator (u = 0): bitwise, since both run _rk4 from
-    # the same phase and the phase rotation is shared
+    # the same trajectory from the plain integrator (u = 0): bitwise, since both run
+    # dynamics.advance from the same phase and the phase rotation is shared
     x, v = 1.2, 0.0
     c, s = np.ones(1), np.zeros(1)
     xa, va = np.array([x]), np.array([v])
-    dynamics.rk4_batch(xa, va, c, s, np.zeros(1), st.h, n * st.substeps, st.params.as_array(),
-                       *dynamics.modes(st.params.as_array()))
+    dynamics.rk4_batch(xa, va, c, s, np.zeros(1), st.h, n * st.substeps,
+                       dynamics.physics_record(st.params))
     assert state.x[0] == xa[0] and state.v[0] == va[0]
     # with termination on, the same start ends in the first step with the penalty
     st, phys, task, state, kern = _setup(1, terminate=True, **kw)
@@ -160,15 +160,16 @@ def test_batch_kernel_factory_specialisations_match_the_generic_kernel(modes):
     pm, qm = modes
     p = dynamics._MODE_EXPONENTS[pm]
     q = dynamics._MODE_EXPONENTS[qm] + 1.0
-    P = OscillatorParams(p=p, q=q).as_array()
-    assert dynamics.modes(P) == modes
+    P = dynamics.physics_record(OscillatorParams(p=p, q=q))
+    assert (P["p_mode"][0], P["q_mode"][0]) == modes
+    assert dynamics.kernel_modes(pm, qm) == modes
     rng = np.random.default_rng(3)
     x, v = rng.uniform(-1, 1, 9), rng.uniform(-1, 1, 9)
     a = [x.copy(), v.copy(), np.ones(9), np.zeros(9)]
     b = [x.copy(), v.copy(), np.ones(9), np.zeros(9)]
     u = rng.uniform(-0.1, 0.1, 9)
-    dynamics.batch_kernel(pm, qm)(*a, u, 0.01, 50, P, pm, qm)
-    dynamics.batch_kernel(0, 0)(*b, u, 0.01, 50, P, pm, qm)  # generic: modes read at run time
+    dynamics.batch_kernel(pm, qm)(*a, u, 0.01, 50, P)
+    dynamics.batch_kernel(0, 0)(*b, u, 0.01, 50, P)  # generic: modes read at run time
     for y, z in zip(a, b):
         np.testing.assert_array_equal(y, z)
     assert dynamics.batch_kernel(pm, qm) is not dynamics.batch_kernel(0, 0)

@@ -9,7 +9,7 @@ from dwo_env import dynamics as d
 
 
 def _ref(P, x0, v0, T):
-    sol = solve_ivp(lambda t, y: d.double_well_rhs_numpy(t, y, P.as_array()), (0.0, T), [x0, v0],
+    sol = solve_ivp(lambda t, y: d.double_well_rhs_numpy(t, y, P), (0.0, T), [x0, v0],
                     method="DOP853", rtol=1e-12, atol=1e-12)
     return sol.y[:, -1]
 
@@ -29,15 +29,14 @@ def test_simulate_t0_shifts_forcing():
     assert t[0] == 1.0 and t[-1] == 3.0
     # the forcing is mu*cos(omega*t) at the absolute time t: the same as the reference solution
     # of the ODE started at t = 1 ...
-    A = P.as_array()
-    sol = solve_ivp(lambda tt, y: d.double_well_rhs_numpy(tt, y, A), (1.0, 3.0), [0.2, 0.0],
+    A = d.physics_record(P)
+    sol = solve_ivp(lambda tt, y: d.double_well_rhs_numpy(tt, y, P), (1.0, 3.0), [0.2, 0.0],
                     method="DOP853", rtol=1e-12, atol=1e-12)
     assert abs(x[-1] - sol.y[0, -1]) < 1e-8 and abs(v[-1] - sol.y[1, -1]) < 1e-8
     # ... and bitwise the RK4 steps taken from t = 1 + k*dt
-    pm, qm = d.modes(A)
     xs, vs = 0.2, 0.0
     for k in range(200):
-        xs, vs = d.rk4_step(1.0 + k * 0.01, xs, vs, 0.0, 0.01, A, pm, qm)
+        xs, vs = d.rk4_step(1.0 + k * 0.01, xs, vs, 0.0, 0.01, A)
     assert (xs, vs) == (x[-1], v[-1])
     # while starting at t = 0 (another forcing phase) gives another trajectory
     _, x2, _ = simulate(P, 0.2, 0.0, t_end=2.0, dt=0.01)
@@ -138,19 +137,21 @@ def test_dry_friction_p0_is_finite_and_stops():
 
 def test_no_nan_for_fractional_damping_at_rest():
     P = OscillatorParams(p=0.3, mu=0.0)
-    x, v = d.rk4_step(0.0, P.well_bottom, 0.0, 0.0, 0.01, P.as_array(), *d.modes(P.as_array()))
+    x, v = d.rk4_step(0.0, P.well_bottom, 0.0, 0.0, 0.01, d.physics_record(P))
     assert np.isfinite(x) and np.isfinite(v)
 
 
 @pytest.mark.parametrize("p,q", [(0.5, 2.5), (1.0, 4.0), (2.0, 3.0), (0.37, 2.8), (0.0, 4.0), (1.0, 2.0)])
 def test_power_modes_match_generic_pow(p, q):
-    P = OscillatorParams(p=p, q=q).as_array()
-    pm, qm = d.modes(P)
+    par = OscillatorParams(p=p, q=q)
+    P = d.physics_record(par)
+    generic = P.copy()
+    generic["p_mode"] = generic["q_mode"] = 0  # the general pow for both powers
     rng = np.random.default_rng(0)
     for x, v in rng.normal(size=(50, 2)):
-        fast = d.double_well_rhs(0.3, x, v, 0.01, P, pm, qm)
-        slow = d.double_well_rhs(0.3, x, v, 0.01, P, 0, 0) if p > 0 else fast
-        ref = d.double_well_rhs_numpy(0.3, np.array([x, v]), P, u=0.01)
+        fast = d.double_well_rhs(0.3, x, v, 0.01, P)
+        slow = d.double_well_rhs(0.3, x, v, 0.01, generic) if p > 0 else fast
+        ref = d.double_well_rhs_numpy(0.3, np.array([x, v]), par, u=0.01)
         np.testing.assert_allclose(fast, ref, rtol=1e-14, atol=1e-15)
         np.testing.assert_allclose(slow, ref, rtol=1e-14, atol=1e-15)
 
@@ -160,33 +161,35 @@ def test_power_modes_match_generic_pow(p, q):
 @pytest.mark.parametrize("p,q", [(p, q) for p in (0.5, 1.0, 2.0) for q in (2.5, 3.0, 4.0)]
                          + [(1.0, 2.0), (0.37, 2.8)])
 def test_batched_kernel_matches_scalar_bitwise(p, q):
-    P = OscillatorParams(p=p, q=q).as_array()
-    pm, qm = d.modes(P)
+    par = OscillatorParams(p=p, q=q)
+    P = d.physics_record(par)
+    pm, qm = int(P["p_mode"][0]), int(P["q_mode"][0])
+    w = par.omega
     rng = np.random.default_rng(1)
     N = 37
     x = rng.normal(size=N)
     v = rng.normal(size=N)
     t = rng.uniform(0, 10, size=N)
     u = rng.uniform(-0.1, 0.1, size=N)
-    c, s = np.cos(P[6] * t), np.sin(P[6] * t)
+    c, s = np.cos(w * t), np.sin(w * t)
     xb, vb, cb, sb = x.copy(), v.copy(), c.copy(), s.copy()
     h = 0.02
-    d.rk4_batch(xb, vb, cb, sb, u, h, 7, P, pm, qm)
-    ch, sh = np.cos(0.5 * P[6] * h), np.sin(0.5 * P[6] * h)
+    d.rk4_batch(xb, vb, cb, sb, u, h, 7, P)
+    ch, sh = np.cos(0.5 * w * h), np.sin(0.5 * w * h)
+    ph = d.Physics(*(getattr(par, f) for f in d.Physics._fields))  # the record as a tuple
     for i in range(N):
         xi, vi = x[i], v[i]
         ci, si = c[i], s[i]
         for _ in range(7):
-            xi, vi, ci, si = d._rk4(xi, vi, ci, si, u[i], h, ch, sh, P[0], P[1], P[2] - 1, P[3], P[4], P[5], pm, qm)
+            xi, vi, ci, si = d.rk4(xi, vi, ci, si, u[i], h, ch, sh, ph, pm, qm)
         assert xi == xb[i] and vi == vb[i] and ci == cb[i] and si == sb[i]
 
 
 def test_rk4_step_agrees_with_integrate():
     P = OscillatorParams()
-    A = P.as_array()
-    pm, qm = d.modes(A)
+    A = d.physics_record(P)
     _, x, v = simulate(P, 0.45, 0.1, 0.05, 0.01)
     xs, vs = 0.45, 0.1
     for k in range(5):
-        xs, vs = d.rk4_step(k * 0.01, xs, vs, 0.0, 0.01, A, pm, qm)
+        xs, vs = d.rk4_step(k * 0.01, xs, vs, 0.0, 0.01, A)
     assert xs == pytest.approx(x[-1], abs=1e-15) and vs == pytest.approx(v[-1], abs=1e-15)

@@ -1,16 +1,19 @@
-"""What the chaos diagnostics record inside a control step: the probe of the closed-loop kernel.
+"""What the chaos diagnostics record inside a control step: the probed closed-loop kernel (private).
 
-The closed-loop diagnostics (`analysis._drivers.run_closed`) run the env's own step
-kernel, [`dwo_env.core.closed_loop_kernel`][dwo_env.core.closed_loop_kernel] with ``probed=True``, on ``2N`` rows (N
-reference trajectories, then their N companions for the Lyapunov exponent) with
-``task.terminate = 0``. The probed kernel differs from the env's in its RK4 loop only: between
-the RK4 substeps of a control interval it records, into the arrays of a [`Probe`][dwo_env.probe.Probe],
+The closed-loop diagnostics (`analysis._drivers.run_closed`) run `probed_kernel`, built from the
+env's public step parts ([`dwo_env.core.hold`][dwo_env.core.hold],
+[`dwo_env.core.energies`][dwo_env.core.energies], [`dwo_env.core.finish`][dwo_env.core.finish])
+around its own step 2, on ``2N`` rows (N reference trajectories, then their N companions for the
+Lyapunov exponent) with ``task.terminate = 0``. It differs from the env's kernel
+([`dwo_env.core.closed_loop_kernel`][dwo_env.core.closed_loop_kernel]) in step 2 only: the RK4
+substeps of a control interval are [`dwo_env.dynamics.advance`][dwo_env.dynamics.advance] one
+substep at a time (rows in lockstep), and between them it records, into the arrays of a `Probe`,
 
 * the Poincare section sample (a sub-step ``dh`` after a grid point, not committed),
 * the trajectory of the reference rows at every RK4 grid point,
 * the running extremes of x,
 * the two-trajectory (Benettin/Wolf) renormalisation of each companion row: after global
-  RK4 step ``g`` when [`renorm_slot`][dwo_env.probe.renorm_slot] says so, with the companion's delay ring buffer pulled
+  RK4 step ``g`` when `renorm_slot` says so, with the companion's delay ring buffer pulled
   toward the reference's by the same factor (the perturbation of the delayed state stays
   consistent; with a policy that ignores it, this is exactly the open loop),
 
@@ -26,15 +29,17 @@ substeps + st``.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from .dynamics import _rk4, _rotate
+from dwo_env.core import energies, finish, hold, refused
+from dwo_env.dynamics import RUN_TIME, advance, kernel_modes, rk4
 
-__all__ = ["Probe", "new_probe", "renorm_slot", "renorm"]
+__all__ = ["Probe", "new_probe", "renorm_slot", "renorm", "probed_kernel"]
 
 
 class Probe(NamedTuple):
@@ -71,7 +76,7 @@ def new_probe(n_ref: int, *, lyap: bool, transient: int, periods: int, steps_per
               substeps: int, renorm_every: int, n_logs: int, d0: float, dirc: float, dirs: float,
               n_strobe: int, section_step: int, dh: float, omega: float, record: bool,
               anchor: float = 0.0) -> Probe:
-    """A [`Probe`][dwo_env.probe.Probe] with zeroed outputs; the section lies ``section_step`` RK4 steps plus
+    """A `Probe` with zeroed outputs; the section lies ``section_step`` RK4 steps plus
     ``dh`` after each period start (``section_step`` < ``steps_per_period``)."""
     sec_interval, sec_step = divmod(int(section_step), int(substeps))
     n_rec = periods * steps_per_period + 1 if record else 0
@@ -149,13 +154,13 @@ def _scale_ring(buf_x, buf_v, n_ref, scale):
 def _section_sample(x, v, u, c, s, probe, row, ph, pm, qm):
     """The section samples of the reference rows into ``probe.strobe_x/v[row]``: the state a
     sub-step ``probe.dh`` on from the grid point (not committed; the grid point itself when
-    ``dh = 0``); the same ``_rk4`` operations, so a sample at ``dh = h`` is bitwise the next
-    grid point. Once per period: the power modes ``pm, qm`` are run-time values here."""
+    ``dh = 0``); the same [`rk4`][dwo_env.dynamics.rk4] step, so a sample at ``dh = h`` is
+    bitwise the next grid point. Once per period: the power modes ``pm, qm`` are run-time values
+    here."""
     dh = probe.dh
     for i in range(probe.n_ref):
         if dh > 0.0:
-            xs, vs, _, _ = _rk4(x[i], v[i], c, s, u[i], dh, probe.dch, probe.dsh, ph.alpha, ph.p,
-                                ph.q - 1.0, ph.delta, ph.gamma, ph.mu, pm, qm)
+            xs, vs, _, _ = rk4(x[i], v[i], c, s, u[i], dh, probe.dch, probe.dsh, ph, pm, qm)
         else:
             xs = x[i]
             vs = v[i]
@@ -164,15 +169,15 @@ def _section_sample(x, v, u, c, s, probe, row, ph, pm, qm):
 
 
 @njit(cache=True, inline="always")
-def integrate_probed(state, probe, ph, h, substeps, pm, qm):
-    """The RK4 substeps of one control interval for rows in lockstep, with the probe's records
-    (module docstring); ``state.work_u`` holds the forces. ``ph``: the physics row, ``pm, qm``
-    its power modes (constants in the compiled kernel)."""
+def probed_interval(state, probe, ph, h, substeps, pm, qm):
+    """Step 2 of the probed kernel: the RK4 substeps of one control interval for rows in
+    lockstep ([`dwo_env.dynamics.advance`][dwo_env.dynamics.advance], one substep at a time), with
+    the probe's records (module docstring); ``state.work_u`` holds the forces. ``ph``: the
+    physics row, ``pm, qm`` its power modes (constants in the compiled kernel)."""
     x, v, c, s, u = state.x, state.v, state.c, state.s, state.work_u
     buf_x, buf_v = state.buf_x, state.buf_v
     n_rows = x.shape[0]
     n_ref = probe.n_ref
-    alpha, p, qe, delta, gamma, mu = ph.alpha, ph.p, ph.q - 1.0, ph.delta, ph.gamma, ph.mu
     w = ph.omega
     ch = math.cos(0.5 * w * h)
     sh = math.sin(0.5 * w * h)
@@ -193,26 +198,19 @@ def integrate_probed(state, probe, ph, h, substeps, pm, qm):
     if probe.record and row >= 0:
         trow = (row * m + kin) * substeps
     g = kc * substeps
-    cs = c[0]
-    ss = s[0]
     for st in range(substeps):
         if st == jsec:
-            _section_sample(x, v, u, cs, ss, probe, row, ph, pm, qm)
+            _section_sample(x, v, u, c[0], s[0], probe, row, ph, pm, qm)
         if trow >= 0:
             for i in range(n_ref):
                 probe.traj_x[trow + st, i] = x[i]
                 probe.traj_v[trow + st, i] = v[i]
-        # one loop over references and companions: one inlined RK4 (each inlined copy costs
+        # references and companions in one call (one inlined RK4: each inlined copy costs
         # seconds of compilation; this loop is not the closed loop's bottleneck, the policy is)
-        for i in range(n_rows):
-            xi, vi, _, _ = _rk4(x[i], v[i], cs, ss, u[i], h, ch, sh,
-                                alpha, p, qe, delta, gamma, mu, pm, qm)
-            x[i] = xi
-            v[i] = vi
-            if i < n_ref:
-                x_min[i] = min(x_min[i], xi)
-                x_max[i] = max(x_max[i], xi)
-        cs, ss = _rotate(cs, ss, ch, sh)
+        advance(x, v, c, s, u, h, 1, ch, sh, ph, pm, qm, 0, n_rows, True)
+        for i in range(n_ref):
+            x_min[i] = min(x_min[i], x[i])
+            x_max[i] = max(x_max[i], x[i])
         g += 1
         if probe.lyap:
             slot = renorm_slot(g, probe.renorm_every, probe.transient_steps, probe.total_steps)
@@ -221,8 +219,38 @@ def integrate_probed(state, probe, ph, h, substeps, pm, qm):
                        probe.dirc, probe.dirs, probe.scale)
                 _scale_ring(buf_x, buf_v, n_ref, probe.scale)
     if kin == m - 1:  # a period ends: the phase re-anchored exactly
-        cs = probe.anchor_c
-        ss = probe.anchor_s
-    for i in range(n_rows):
-        c[i] = cs
-        s[i] = ss
+        for i in range(n_rows):
+            c[i] = probe.anchor_c
+            s[i] = probe.anchor_s
+
+
+def _make_probed(p_mode, q_mode):
+    # the env kernel's steps 1, 3 and 4 (dwo_env.core), step 2 with the probe's records; the
+    # closure holds ints only (compiled as constants, part of numba's cache key)
+    def closed_loop_probed_step(actions, physics, task, state, rows, obs, probe):
+        tk = task[0]
+        bad = hold(actions, tk.u_max, state, rows)
+        if bad:
+            return refused(bad)
+        ph = physics[0]
+        if p_mode == RUN_TIME:
+            probed_interval(state, probe, ph, tk.h, tk.substeps, ph.p_mode, ph.q_mode)
+        else:
+            probed_interval(state, probe, ph, tk.h, tk.substeps, p_mode, q_mode)
+        energies(physics, state, p_mode, q_mode, False)
+        return finish(physics, task, state, rows, obs, q_mode, False)
+    return closed_loop_probed_step
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_probed(p_mode: int, q_mode: int):
+    return njit(cache=True)(_make_probed(p_mode, q_mode))
+
+
+def probed_kernel(p_mode: int, q_mode: int):
+    """The compiled ``closed_loop_probed_step(actions, physics, task, state, rows, obs, probe)``:
+    the env's step ([`dwo_env.core.closed_loop_kernel`][dwo_env.core.closed_loop_kernel]'s
+    arguments and result) for rows in lockstep and one physics row, with the records of the
+    `Probe` ``probe`` between the RK4 substeps and the phase re-anchored at period ends. Modes
+    as [`dwo_env.dynamics.kernel_modes`][dwo_env.dynamics.kernel_modes] specialises them."""
+    return _compiled_probed(*kernel_modes(p_mode, q_mode))

@@ -1,4 +1,4 @@
-"""The probed step kernel (dwo_env/probe.py): the env's step with the diagnostics' records."""
+"""The probed step kernel (analysis/_probe.py): the env's step with the diagnostics' records."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from dwo_env import core
-from dwo_env.probe import new_probe, renorm, renorm_slot
 from dwo_env.settings import make_settings
+
+from analysis._probe import new_probe, probed_kernel, renorm, renorm_slot
 
 
 def test_renorm_slot_schedule():
@@ -46,7 +47,7 @@ def _one_period():
     spp = m * nsub
     phys = core.physics_record(st.params)
     task = core.task_record(st, terminate=False)
-    kern = core.closed_loop_kernel(int(phys["p_mode"][0]), int(phys["q_mode"][0]), probed=True)
+    kern = probed_kernel(int(phys["p_mode"][0]), int(phys["q_mode"][0]))
     plain = core.closed_loop_kernel(int(phys["p_mode"][0]), int(phys["q_mode"][0]))
     d0 = 1e-6
     state = core.new_state(2, m)  # a reference and its companion
@@ -78,7 +79,7 @@ def test_probed_kernel_is_the_env_step_with_records():
     assert (state.c[0], state.s[0]) == (1.0, 0.0)
     assert abs(ref.c[0] - 1.0) < 1e-13 and abs(ref.s[0]) < 1e-13
     # trajectory at every RK4 grid point; a section dh = h after grid point 3*nsub + 2 is point
-    # 3*nsub + 3, bitwise (the sample is the same _rk4 step, not committed)
+    # 3*nsub + 3, bitwise (the sample is the same rk4 step, not committed)
     traj = probe.traj_x[:spp, 0]
     assert traj[0] == 0.45
     assert probe.strobe_x[0, 0] == traj[3 * st.substeps + 3]
@@ -91,8 +92,3 @@ def test_probed_kernel_is_the_env_step_with_records():
     assert np.isfinite(probe.logs[0, 0]) and probe.logs[0, 0] != 0.0
     # the companion's ring buffer was pulled toward the reference's by the same factor
     assert np.all(np.abs(state.buf_x[:, 1] - state.buf_x[:, 0]) < 10 * d0)
-
-
-def test_probed_kernel_refuses_per_row_physics():
-    with pytest.raises(ValueError, match="per_row"):
-        core.closed_loop_kernel(0, 0, per_row=True, probed=True)
