@@ -7,7 +7,8 @@ import gymnasium as gym
 import numpy as np
 
 import dwo_env  # noqa: F401
-from dwo_env.env import DoubleWellEnv, PhasePlaneRenderer
+from dwo_env.env import DoubleWellEnv
+from dwo_env.render import PhasePlaneRenderer
 
 
 def _frame(options, action=None, **kw):

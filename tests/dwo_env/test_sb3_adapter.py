@@ -156,3 +156,28 @@ def test_info_keys_selects_the_passed_keys():
     assert set(bare.step(np.zeros((2, 1), np.float32))[3][0]) == {"TimeLimit.truncated"}
     with pytest.raises(ValueError, match="info_keys"):
         make_sb3_vec_env(2, info_keys="cost")
+
+
+def test_the_adapter_class_is_importable_and_wraps_a_given_batched_env():
+    import subprocess
+    import sys
+
+    from dwo_env.sb3 import DoubleWellSB3VecEnv
+    from dwo_env.vector_env import DoubleWellVectorEnv
+
+    made = make_sb3_vec_env(3, seed=4, mu=0.3)
+    direct = DoubleWellSB3VecEnv(DoubleWellVectorEnv(3, autoreset_mode="same_step", mu=0.3), seed=4)
+    assert type(made) is DoubleWellSB3VecEnv
+    np.testing.assert_array_equal(made.reset(), direct.reset())
+    acts = np.linspace(-1, 1, 3).reshape(3, 1)
+    for _ in range(5):
+        a, b = made.step(acts), direct.step(acts)
+        for x, y in zip(a[:3], b[:3]):
+            np.testing.assert_array_equal(x, y)
+        assert a[3] == b[3]
+    with pytest.raises(ValueError, match="same_step"):
+        DoubleWellSB3VecEnv(DoubleWellVectorEnv(2))  # next_step autoreset is not SB3's convention
+    # the batched env and the adapter's constructor module load without SB3
+    code = ("import sys, dwo_env.vector_env, gymnasium as gym; gym.make_vec('DoubleWell-v0', num_envs=2, "
+            "vectorization_mode='vector_entry_point'); assert 'stable_baselines3' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
