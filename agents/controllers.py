@@ -37,6 +37,10 @@ import math
 import numpy as np
 
 from dwo_env import OscillatorParams
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS, U_MAX
+
+from .lqr import periodic_lqr
+from .selection import MIN_SUCCESS, select_best, selection_key
 
 __all__ = [
     "Controller",
@@ -57,6 +61,11 @@ __all__ = [
     "tuned_ogy",
     "build_agent",
 ]
+
+
+#: The costs by which the OGY tunings rank the candidates that capture enough starts
+#: ([`agents.selection.select_best`][agents.selection.select_best]): median total effort, then median capture time.
+TUNING_COSTS = ("effort_median", "capture_time_median")
 
 
 class Controller:
@@ -113,7 +122,7 @@ class Controller:
 class ZeroControl(Controller):
     """u = 0."""
 
-    def __init__(self, u_max: float = 0.1):
+    def __init__(self, u_max: float = U_MAX):
         super().__init__(u_max)
 
     def force(self, obs):
@@ -356,7 +365,7 @@ class OGY(Controller):
     Here the map is linearised per control interval of the env (the force is held over each,
     as the env applies it): ``dz_{j+1} = A_j dz_j + B_j u_j`` along the orbit
     ([`analysis.periodic_orbits.orbit_linearization`][analysis.periodic_orbits.orbit_linearization]), and the gains ``K_j`` are the periodic
-    LQR's ([`analysis.periodic_orbits.periodic_lqr`][analysis.periodic_orbits.periodic_lqr], weights ``Q = I``, ``R``); large ``R``
+    LQR's ([`agents.lqr.periodic_lqr`][agents.lqr.periodic_lqr], weights ``Q = I``, ``R``); large ``R``
     gives the minimum-energy stabilising law. The control law at each env step is
 
     * ``j``: the interval whose start phase is nearest the observed phase ``atan2(sin, cos)``,
@@ -374,9 +383,10 @@ class OGY(Controller):
     tasks = ("suppress",)
 
     def __init__(self, params: OscillatorParams, u_max: float, orbit, *, radius: float = 0.1,
-                 R: float = 100.0, control_steps_per_period: int = 20, saturate: str = "off"):
+                 R: float = 100.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD,
+                 saturate: str = "off"):
         super().__init__(u_max)
-        from analysis.periodic_orbits import orbit_linearization, periodic_lqr
+        from analysis.periodic_orbits import orbit_linearization
 
         if orbit.params != params:
             raise ValueError("orbit was found for other parameters than params")
@@ -415,13 +425,18 @@ class OGY(Controller):
         dz = d[np.arange(len(obs)), b]
         return dz, j, b
 
-    def force(self, obs):
+    def law(self, obs) -> tuple[np.ndarray, np.ndarray]:
+        """``(u, near)``: the control law's force and whether the state is in the orbit's
+        neighbourhood (rows of float64 ``obs``). ``u = -K_j dz`` where near (0 where
+        ``saturate="off"`` and ``|u| > u_max``), else 0."""
         dz, j, b = self.deviation(obs)
         u = -np.einsum("nd,nd->n", self._K[b, j], dz)
         near = np.einsum("nd,nd->n", dz, dz) < self.radius ** 2
-        if self.saturate == "off":
-            near &= np.abs(u) <= self.u_max
-        return np.where(near, u, 0.0)
+        acts = near & (np.abs(u) <= self.u_max) if self.saturate == "off" else near
+        return np.where(acts, u, 0.0), near
+
+    def force(self, obs):
+        return self.law(obs)[0]
 
     def near(self, obs) -> np.ndarray:
         """Rows within the controller's neighbourhood of the orbit (where it acts)."""
@@ -437,7 +452,7 @@ class OGY(Controller):
     def tune(cls, params: OscillatorParams, u_max: float, *, env_kwargs: dict | None = None,
              orbits=None, max_period: int = 2, radii=(0.02, 0.03, 0.05, 0.1, 0.2), Rs=(10.0, 1000.0),
              screen=(0.1, 1000.0), keep: int = 3, n: int = 32, periods: float = 500, seed: int = 0,
-             min_success: float = 0.95, progress: bool = True, return_rows: bool = False):
+             min_success: float = MIN_SUCCESS, progress: bool = True, return_rows: bool = False):
         """The best-tuned OGY controller: orbit, neighbourhood and gains.
 
         The unstable orbits of period <= ``max_period`` (from
@@ -446,18 +461,20 @@ class OGY(Controller):
         ``radii x Rs``. Every candidate is scored by [`agents.evaluate.evaluate`][agents.evaluate.evaluate] on the same
         starts, horizon and closed loop as the Pyragas tuning
         ([`agents.tuning.tune_delayed_feedback`][agents.tuning.tune_delayed_feedback]; the Lyapunov diagnostic is skipped: the
-        criterion is capture). The winner has the smallest median total effort among those that
-        capture (period <= 6, ``|u| <= 1e-4`` to the end) at least ``min_success`` of the starts
-        (ties: the shorter median capture time), else the highest capture fraction. ``rows``
-        (with ``return_rows``) holds every candidate's metrics.
+        criterion is capture). The screen and the winner follow the kit's selection rule
+        ([`agents.selection.select_best`][agents.selection.select_best] with success ``captured`` and
+        costs [`TUNING_COSTS`][agents.controllers]): the smallest median total effort among those
+        that capture (period <= 6, ``|u| <= 1e-4`` to the end) at least ``min_success`` of the
+        starts (ties: the shorter median capture time), else the highest capture fraction (ties:
+        the same costs). ``rows`` (with ``return_rows``) holds every candidate's metrics.
         """
         from analysis.periodic_orbits import find_periodic_orbits
 
         from .evaluate import evaluate
 
         kw = {"mu": params.mu, **dict(env_kwargs or {}), "u_max": u_max}
-        cps = int(kw.get("control_steps_per_period", 20))
-        spp = cps * int(kw.get("substeps", 10))
+        cps = int(kw.get("control_steps_per_period", CONTROL_STEPS_PER_PERIOD))
+        spp = cps * int(kw.get("substeps", SUBSTEPS))
         if orbits is None:
             orbits = [o for o in find_periodic_orbits(params, max_period, steps_per_period=spp)
                       if not o.stable]
@@ -470,9 +487,7 @@ class OGY(Controller):
             rows.append({**res.metrics, "controller": ctrl, "orbit": o, "radius": r, "R": R})
             return rows[-1]
 
-        def rank(r):
-            ok = r["captured"] >= min_success
-            return (not ok, r["effort_median"] if ok else -r["captured"], r["capture_time_median"])
+        rank = selection_key("captured", TUNING_COSTS, min_success)
 
         bar = None
         if progress:
@@ -491,7 +506,7 @@ class OGY(Controller):
                         score(o, r, R)
                     bar and bar.update()
         bar and bar.close()
-        best = min(rows, key=rank)
+        best = select_best(rows, "captured", TUNING_COSTS, min_success)
         return (best["controller"], rows) if return_rows else best["controller"]
 
 
@@ -515,29 +530,20 @@ class OGYLock(Controller):
 
         self.policy = as_policy(policy)
         self.locks = locks
-        # every branch of every lock in one table (priority: the order of ``locks``)
-        self._ref = np.concatenate([o._ref for o in locks])            # (branches, m, 2)
-        self._gain = np.concatenate([o._K for o in locks])             # (branches, m, 2)
-        self._lock_of = np.concatenate([np.full(o.orbit.period, i) for i, o in enumerate(locks)])
-        self._r2 = np.concatenate([np.full(o.orbit.period, o.radius ** 2) for o in locks])
-        self._off = np.concatenate([np.full(o.orbit.period, o.saturate == "off") for o in locks])
 
     def lock_force(self, obs):
         """``(u, near)``: the acting lock's force and whether any lock's neighbourhood holds the
-        state (rows of ``obs``); u = 0 where none does."""
+        state (rows of ``obs``); u = 0 where none does. The acting lock is the first in
+        ``locks`` whose neighbourhood holds the state; its force is its own
+        [`OGY.law`][agents.controllers.OGY.law]."""
         obs = np.asarray(obs, dtype=np.float64)
-        j = self.locks[0]._interval(obs)
-        d = obs[:, None, :2] - self._ref[:, j, :].transpose(1, 0, 2)   # (n, branches, 2)
-        d2 = np.einsum("nbd,nbd->nb", d, d)
-        inside = d2 < self._r2
-        # the first lock whose neighbourhood holds the state, its nearest branch
-        key = np.where(inside, self._lock_of + d2 / (2.0 * self._r2), np.inf)
-        b = np.argmin(key, axis=1)
-        near = np.isfinite(key[np.arange(len(obs)), b])
-        rows = np.arange(len(obs))
-        u = -np.einsum("nd,nd->n", self._gain[b, j], d[rows, b])
-        u = np.where(self._off[b] & (np.abs(u) > self.u_max), 0.0, u)
-        return np.where(near, u, 0.0), near
+        u = np.zeros(len(obs))
+        near = np.zeros(len(obs), dtype=bool)
+        for lock in self.locks:
+            u_i, near_i = lock.law(obs)
+            u = np.where(near_i & ~near, u_i, u)
+            near |= near_i
+        return u, near
 
     def force(self, obs):
         u_lock, near = self.lock_force(obs)
@@ -554,19 +560,22 @@ class OGYLock(Controller):
     def tune(cls, params: OscillatorParams, u_max: float, *, env_kwargs: dict | None = None,
              radii=(0.02, 0.03, 0.04, 0.05, 0.1), R: float = 1000.0, max_period: int = 2,
              orbits=None, n: int = 32, periods: float = 500, seed: int = 0,
-             min_success: float = 0.95, progress: bool = True, return_rows: bool = False):
+             min_success: float = MIN_SUCCESS, progress: bool = True, return_rows: bool = False):
         """OGY on every UPO of period <= ``max_period`` at once (``policy=None``), the common
-        radius tuned by the rule of [`OGY.tune`][agents.controllers.OGY.tune] (smallest median effort among the radii
-        that capture at least ``min_success`` of the starts; ties: shorter capture time)."""
+        radius tuned by the rule of [`OGY.tune`][agents.controllers.OGY.tune]
+        ([`agents.selection.select_best`][agents.selection.select_best], success ``captured``, costs
+        [`TUNING_COSTS`][agents.controllers]): the smallest median effort among the radii that
+        capture at least ``min_success`` of the starts (ties: shorter capture time), else the
+        highest capture fraction (ties: the same costs)."""
         from .evaluate import evaluate
 
         kw = {"mu": params.mu, **dict(env_kwargs or {}), "u_max": u_max}
-        cps = int(kw.get("control_steps_per_period", 20))
+        cps = int(kw.get("control_steps_per_period", CONTROL_STEPS_PER_PERIOD))
         if orbits is None:
             from analysis.periodic_orbits import find_periodic_orbits
 
             orbits = find_periodic_orbits(params, max_period,
-                                          steps_per_period=cps * int(kw.get("substeps", 10)))
+                                          steps_per_period=cps * int(kw.get("substeps", SUBSTEPS)))
         rows = []
         it = radii
         if progress:
@@ -579,9 +588,7 @@ class OGYLock(Controller):
             res = evaluate(ctrl, "suppress", env_kwargs=kw, name=f"OGY all UPOs r={r}", n=n,
                            periods=periods, seed=seed, lyapunov=False)
             rows.append({**res.metrics, "controller": ctrl, "radius": r})
-        ok = [r for r in rows if r["captured"] >= min_success]
-        best = (min(ok, key=lambda r: (r["effort_median"], r["capture_time_median"])) if ok
-                else max(rows, key=lambda r: (r["captured"], -r["effort_median"])))
+        best = select_best(rows, "captured", TUNING_COSTS, min_success)
         return (best["controller"], rows) if return_rows else best["controller"]
 
 
@@ -604,8 +611,8 @@ class _DPController(Controller):
     tasks = ("suppress", "jump")
 
     def __init__(self, params: OscillatorParams, u_max: float, task: str, *, grid=None, levels=None,
-                 horizon_periods: float = 50.0, control_steps_per_period: int = 20,
-                 substeps: int = 10, hold_periods: float = 10.0, locks=None,
+                 horizon_periods: float = 50.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD,
+                 substeps: int = SUBSTEPS, hold_periods: float = 10.0, locks=None,
                  target_radius: float | None = None):
         super().__init__(u_max)
         if task not in ("jump", "suppress"):
@@ -709,8 +716,8 @@ class MinimumEffort(_DPController):
 
 # ------------------------------------------------------- OGY locks: construction and specs
 def upo_locks(params: OscillatorParams, u_max: float, *, max_period: int = 2, radius: float = 0.1,
-              R: float = 1000.0, control_steps_per_period: int = 20, substeps: int = 10,
-              orbits=None) -> list[OGY]:
+              R: float = 1000.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD,
+              substeps: int = SUBSTEPS, orbits=None) -> list[OGY]:
     """OGY locks on every unstable periodic orbit of period <= ``max_period`` (the stroboscopic
     map's, [`analysis.periodic_orbits.find_periodic_orbits`][analysis.periodic_orbits.find_periodic_orbits]), leading multiplier first
     (the least unstable orbits get priority where neighbourhoods overlap)."""
@@ -745,7 +752,7 @@ def locks_from_spec(params: OscillatorParams, u_max: float, spec: list[dict]) ->
 
 
 def tuned_ogy(params: OscillatorParams, u_max: float, which: str = "single", *,
-              control_steps_per_period: int = 20, substeps: int = 10):
+              control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS):
     """The tuned OGY of ``agents/hyperparams/ogy.yml``: ``"single"`` ([`OGY.tune`][agents.controllers.OGY.tune]'s orbit,
     radius and gains) or ``"all_upos"`` ([`OGYLock.tune`][agents.controllers.OGYLock.tune]: every UPO of period <= 2).
 

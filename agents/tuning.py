@@ -4,7 +4,8 @@
 
 [`tune_delayed_feedback`][agents.tuning.tune_delayed_feedback] sweeps the Pyragas gains ``(K, Kv)`` on a grid, evaluates each
 controller with [`agents.evaluate.evaluate`][agents.evaluate.evaluate] (same initial conditions, horizon and
-diagnostics as the agents) and picks the one with the smallest median RMS force among those
+diagnostics as the agents) and picks by the kit's selection rule
+([`agents.selection.select_best`][agents.selection.select_best]): the smallest median RMS force among those
 that regularize at least ``min_success`` of the initial conditions (lambda_1 < 0 and K < 0.1);
 if none does, the one with the highest success. [`tune_cancellation_margin`][agents.tuning.tune_cancellation_margin] does the same
 for the margin of the Melnikov cancellation controller.
@@ -17,28 +18,29 @@ import itertools
 
 import numpy as np
 
+from dwo_env.defaults import U_MAX
+
 from . import controllers as C
 from .evaluate import evaluate
+from .selection import MIN_SUCCESS, select_best
 
 __all__ = ["tune_delayed_feedback", "tune_cancellation_margin", "pick_best"]
 
 
-def pick_best(rows, min_success: float = 0.95):
-    """The row with the smallest ``u_rms_median`` among ``regular >= min_success``, else the most
-    successful (ties: smaller RMS)."""
-    ok = [r for r in rows if r["regular"] >= min_success]
-    if ok:
-        return min(ok, key=lambda r: r["u_rms_median"])
-    return max(rows, key=lambda r: (r["regular"], -r["u_rms_median"]))
+def pick_best(rows, min_success: float = MIN_SUCCESS):
+    """The kit's selection rule ([`select_best`][agents.selection.select_best]) with success
+    ``regular`` and cost ``u_rms_median``: the row with the smallest ``u_rms_median`` among
+    ``regular >= min_success``, else the most successful (ties: smaller RMS)."""
+    return select_best(rows, "regular", ("u_rms_median",), min_success)
 
 
 def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.035, 0.05, 0.075, 0.1, 0.2),
                           Kvs=(0.0, 0.05, 0.1, 0.15, 0.2, 0.3), *,
-                          n: int = 32, periods: float = 500, seed: int = 0, min_success: float = 0.95,
+                          n: int = 32, periods: float = 500, seed: int = 0, min_success: float = MIN_SUCCESS,
                           progress: bool = True):
     """Sweep Pyragas gains; returns ``(best_row, rows)`` (rows: the metrics plus ``gain_K``,
     ``gain_Kv``; ``K`` in the metrics is the 0-1 test)."""
-    u_max = float(env_kwargs.get("u_max", 0.1))
+    u_max = float(env_kwargs.get("u_max", U_MAX))
     rows = []
     grid = list(itertools.product(Ks, Kvs))
     it = grid
@@ -54,7 +56,7 @@ def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.035, 0.05, 0.075, 0.1, 0
 
 
 def tune_cancellation_margin(env_kwargs: dict, margins=(-0.3, -0.2, -0.1, 0.0, 0.1), *, n: int = 32,
-                             periods: float = 500, seed: int = 0, min_success: float = 0.95):
+                             periods: float = 500, seed: int = 0, min_success: float = MIN_SUCCESS):
     """Sweep the margin of the cancellation controller (negative: partial cancellation)."""
     from dwo_env.settings import make_settings
 

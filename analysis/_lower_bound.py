@@ -90,6 +90,7 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS
 from dwo_env.params import OscillatorParams, check_params, check_stability
 from dwo_env.validation import check_float, check_int
 
@@ -411,7 +412,8 @@ def _grid(domain, boxes):
     return wx, wv, x_lo + np.arange(nx + 1) * wx, v_lo + np.arange(nv + 1) * wv
 
 
-def slice_enclosures(params, u_max, k, *, domain, boxes, control_steps_per_period=20, substeps=10,
+def slice_enclosures(params, u_max, k, *, domain, boxes,
+                     control_steps_per_period=CONTROL_STEPS_PER_PERIOD, substeps=SUBSTEPS,
                      state_samples=3, control_samples=3, safety=2.0, control_margin="lipschitz"):
     """The enclosures of every box at phase slice ``k`` (the graph's edges; for diagnostics).
 
@@ -500,7 +502,7 @@ def _targets(target_boxes, x_edges, v_edges, wx, wv, M):
 
 
 def graph_lower_bound(params, u_max, target_boxes, *, domain, boxes=(301, 301),
-                      control_steps_per_period=20, substeps=10, horizon_steps,
+                      control_steps_per_period=CONTROL_STEPS_PER_PERIOD, substeps=SUBSTEPS, horizon_steps,
                       state_samples=3, control_samples=3, safety=2.0, control_margin="lipschitz",
                       progress=False) -> BoundTable:
     """Certified (under one measured assumption) lower bound on the minimum number of control

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from dwo_env.defaults import STEPS_PER_PERIOD
 from dwo_env.params import OscillatorParams
 
 from ._checks import check_float, check_int, check_params, check_schedule, check_stability
@@ -72,7 +73,7 @@ def _grid(name, rng, n):
 
 def basins(params: OscillatorParams, x_range=(-2.0, 2.0), v_range=(-2.0, 2.0), resolution=101, *,
            phase: float = 0.0, transient_periods: int = 200, periods: int = 32,
-           steps_per_period: int = 200, method: str = "well", tol: float = 1e-6,
+           steps_per_period: int = STEPS_PER_PERIOD, method: str = "well", tol: float = 1e-6,
            max_period: int = 8, progress: bool | None = None,
            parallel: bool | None = None) -> Basins:
     """Basins of attraction of the uncontrolled oscillator on a grid of initial conditions.

@@ -20,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from dwo_env.defaults import STEPS_PER_PERIOD
 from dwo_env.params import FIELDS, OscillatorParams, check_params
 
 from ._checks import (check_d0, check_samples, check_schedule, check_stability, check_states,
@@ -141,7 +142,7 @@ def _sweep(params, name, values, x0, v0, transient_periods, periods, steps_per_p
 
 
 def bifurcation_diagram(params: OscillatorParams, name: str, values, *, x0: float, v0: float,
-                        transient_periods: int, periods: int, steps_per_period: int = 200,
+                        transient_periods: int, periods: int, steps_per_period: int = STEPS_PER_PERIOD,
                         phase: float = 0.0, lyapunov: bool = False, d0: float = 1e-8,
                         renorm_every: int | None = None, progress: bool | None = None,
                         parallel: bool | None = None) -> BifurcationDiagram:
@@ -187,7 +188,7 @@ def bifurcation_diagram(params: OscillatorParams, name: str, values, *, x0: floa
 
 
 def lyapunov_sweep(params: OscillatorParams, name: str, values, *, x0: float, v0: float,
-                   transient_periods: int, periods: int, steps_per_period: int = 200,
+                   transient_periods: int, periods: int, steps_per_period: int = STEPS_PER_PERIOD,
                    d0: float = 1e-8, renorm_every: int | None = None,
                    progress: bool | None = None, parallel: bool | None = None) -> np.ndarray:
     """lambda_1 (per unit time) for each value of the field ``name``, all values batched.

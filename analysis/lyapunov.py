@@ -61,6 +61,7 @@ import warnings
 
 import numpy as np
 
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, STEPS_PER_PERIOD, U_MAX
 from dwo_env.dynamics import modes
 from dwo_env.params import OscillatorParams, check_params
 from dwo_env.policies import as_policy
@@ -183,9 +184,9 @@ def _validate(params, transient_periods, periods, steps_per_period, renorm_every
 
 
 def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: int, periods: int, *,
-                       steps_per_period: int = 200, d0: float | None = None,
+                       steps_per_period: int = STEPS_PER_PERIOD, d0: float | None = None,
                        renorm_every: int | None = None, policy=None, seed: int | None = None,
-                       control_steps_per_period: int = 20, u_max: float = 0.1,
+                       control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, u_max: float = U_MAX,
                        task: str = "suppress", task_options: dict | None = None,
                        progress: bool | None = None, parallel: bool | None = None) -> LyapunovBatch:
     """lambda_1 from many initial conditions at once (two-trajectory method, batched).
@@ -259,11 +260,11 @@ def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: in
 
 
 def max_lyapunov(params: OscillatorParams, x0: float, v0: float, transient_periods: int, periods: int,
-                 *, steps_per_period: int = 200, d0: float | None = None,
+                 *, steps_per_period: int = STEPS_PER_PERIOD, d0: float | None = None,
                  renorm_every: int | None = None, policy=None, seed: int | None = None,
                  return_history: bool = False, return_info: bool = False,
-                 control_steps_per_period: int = 20, u_max: float = 0.1, task: str = "suppress",
-                 task_options: dict | None = None, progress: bool | None = None):
+                 control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, u_max: float = U_MAX,
+                 task: str = "suppress", task_options: dict | None = None, progress: bool | None = None):
     """Maximal Lyapunov exponent lambda_1 (per unit time) by two-trajectory renormalisation.
 
     Valid for the non-smooth damping p < 1 (no Jacobian is used), open or closed loop. See
@@ -327,7 +328,7 @@ def _require_smooth(params: OscillatorParams) -> None:
 
 
 def lyapunov_spectrum(params: OscillatorParams, x0: float, v0: float, transient_periods: int,
-                      periods: int, *, steps_per_period: int = 200, renorm_every: int | None = None,
+                      periods: int, *, steps_per_period: int = STEPS_PER_PERIOD, renorm_every: int | None = None,
                       seed: int | None = None, return_history: bool = False,
                       return_divergence: bool = False):
     """Both Lyapunov exponents from the variational equations (tangent space, open loop).

@@ -48,6 +48,7 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS
 from dwo_env.params import OscillatorParams, check_params, check_stability
 from dwo_env.validation import check_int, check_positive
 
@@ -256,12 +257,12 @@ class OrbitNeighbourhood:
         dv = np.asarray(v, dtype=np.float64)[..., None] - ref[..., 1]
         return dx * dx + dv * dv
 
-    def contains(self, params, x, v, k, M: int = 20) -> np.ndarray:
+    def contains(self, params, x, v, k, M: int = CONTROL_STEPS_PER_PERIOD) -> np.ndarray:
         """States within ``radius`` of a branch of an orbit at slice ``k``."""
         with np.errstate(invalid="ignore"):
             return (self._d2(x, v, k, M) < self.radius ** 2).any(-1)
 
-    def box_mask(self, params, xlo, xhi, vlo, vhi, k, M: int = 20) -> np.ndarray:
+    def box_mask(self, params, xlo, xhi, vlo, vhi, k, M: int = CONTROL_STEPS_PER_PERIOD) -> np.ndarray:
         """Boxes that intersect a disc (exactly: the box's nearest point to the centre)."""
         ref = self.refs(M)[np.asarray(k) % M]
         with np.errstate(invalid="ignore"):
@@ -390,8 +391,8 @@ class ControlGrid:
     params: OscillatorParams
     u_max: float
     levels: np.ndarray
-    M: int = 20
-    substeps: int = 10
+    M: int = CONTROL_STEPS_PER_PERIOD
+    substeps: int = SUBSTEPS
 
     @property
     def dt(self) -> float:
@@ -730,7 +731,7 @@ def _check_target(target):
 
 
 def hold_time(params: OscillatorParams, u_max: float, target, *, grid=None, levels=(-1.0, 0.0, 1.0),
-              horizon_periods: float = 10.0, control_steps_per_period: int = 20, substeps: int = 10,
+              horizon_periods: float = 10.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS,
               _tables_cache=None) -> ValueFunction:
     """How long the state can be kept in ``target`` (a set: a Well's in-well rule or an orbit
     neighbourhood), up to ``horizon_periods``: the viability value ``E(z, k) = 0`` outside,
@@ -758,7 +759,7 @@ def hold_time(params: OscillatorParams, u_max: float, target, *, grid=None, leve
 
 def min_time(params: OscillatorParams, u_max: float, target, *, grid=None,
              levels=(-1.0, 0.0, 1.0), horizon_periods: float = 50.0,
-             control_steps_per_period: int = 20, substeps: int = 10) -> ValueFunction:
+             control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS) -> ValueFunction:
     """Minimum time to ``target`` on the env's control grid, by value iteration.
 
     Parameters
@@ -813,7 +814,7 @@ def min_time(params: OscillatorParams, u_max: float, target, *, grid=None,
 
 def min_cost(params: OscillatorParams, u_max: float, target, *, effort_weight: float,
              grid=None, levels=None, horizon_periods: float = 50.0,
-             control_steps_per_period: int = 20, substeps: int = 10) -> ValueFunction:
+             control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS) -> ValueFunction:
     """Minimum of ``int u^2 dt + effort_weight * t`` to ``target`` on the env's control grid.
 
     ``effort_weight`` (lam > 0) is the price of time in units of force squared: lam -> inf
@@ -952,8 +953,8 @@ class LowerBound:
 
 
 def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, domain=None,
-                horizon_periods: float = 50.0, control_steps_per_period: int = 20,
-                substeps: int = 10, state_samples: int = 3, control_samples: int = 3,
+                horizon_periods: float = 50.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD,
+                substeps: int = SUBSTEPS, state_samples: int = 3, control_samples: int = 3,
                 safety: float = 2.0, control_margin: str = "chord",
                 progress: bool = False) -> LowerBound:
     """A certified lower bound on the minimum time to ``target`` on the env's control grid.

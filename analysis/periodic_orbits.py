@@ -46,6 +46,7 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
+from dwo_env.defaults import STEPS_PER_PERIOD
 from dwo_env.dynamics import _stage_phases
 from dwo_env.params import OscillatorParams
 
@@ -55,7 +56,7 @@ from ._checks import MAX_STEPS, MAX_STEPS_PER_PERIOD, check_samples, check_stabi
 from ._tangent import rk4_stage_jacobians, tangent_step
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbits", "period_map", "period_map_jacobian",
-           "orbit_linearization", "periodic_lqr", "refine_orbit", "MAX_PERIOD"]
+           "orbit_linearization", "refine_orbit", "MAX_PERIOD"]
 
 # Bounds of the arguments (each refusal a ValueError naming the argument and its range; the RK4
 # grid also passes the env's stability check, analysis._checks.check_stability):
@@ -208,7 +209,7 @@ def _section_phase(phase: float, n: int):
 
 
 def period_map(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
-               steps_per_period: int = 200) -> np.ndarray:
+               steps_per_period: int = STEPS_PER_PERIOD) -> np.ndarray:
     """``S^k(z)`` for a batch ``z`` (..., 2) of finite section points (u = 0).
 
     ``k >= 0`` iterates (``k = 0`` is the identity) with ``k*steps_per_period`` at most 1e11 RK4
@@ -264,7 +265,7 @@ def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
 
 
 def period_map_jacobian(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
-                        steps_per_period: int = 200, method: str = "auto", fd_step: float = 1e-6):
+                        steps_per_period: int = STEPS_PER_PERIOD, method: str = "auto", fd_step: float = 1e-6):
     """``(S^k(z), dS^k/dz)`` for a batch ``z`` (n, 2): images (n, 2) and Jacobians (n, 2, 2).
 
     ``method="variational"`` (the default for p >= 1) integrates the variational equations with
@@ -393,7 +394,7 @@ def _orbit_points(params, z0, k, phase, spp):
 
 
 def find_periodic_orbits(params: OscillatorParams, max_period: int, *, phase: float = 0.0,
-                         steps_per_period: int = 200, periods: tuple[int, ...] | None = None,
+                         steps_per_period: int = STEPS_PER_PERIOD, periods: tuple[int, ...] | None = None,
                          n_starts: int = 8, seed_periods: int = 400, transient_periods: int = 100,
                          seed_radius: float = 0.3, grid: int = 12, box=(2.5, 2.5),
                          max_seeds: int = 400, tol: float = 1e-10, max_iter: int = 40,
@@ -607,39 +608,8 @@ def orbit_linearization(orbit: PeriodicOrbit, control_steps_per_period: int, *,
     return ref[:n], A, B
 
 
-def periodic_lqr(A: np.ndarray, B: np.ndarray, Q, R: float, *, tol: float = 1e-12,
-                 max_sweeps: int = 500) -> np.ndarray:
-    """Gains ``K_j`` (n, 2) of the periodic discrete LQR ``u_j = -K_j dz_j`` along an orbit.
-
-    Minimises ``sum dz' Q dz + R u^2`` for ``dz_{j+1} = A_j dz_j + B_j u_j`` (j periodic mod n)
-    by sweeping the periodic Riccati recursion backward until the gains converge (relative
-    change below ``tol``). Large ``R`` approaches the minimum-energy stabilising control (the
-    unstable multiplier mirrored into the unit circle).
-    """
-    n = len(A)
-    Q = float(Q) * np.eye(2) if np.ndim(Q) == 0 else np.asarray(Q, dtype=float)
-    if Q.shape != (2, 2):
-        raise ValueError(f"Q must be a scalar (times I) or a 2x2 matrix, got shape {Q.shape}")
-    if not (math.isfinite(R) and R > 0):
-        raise ValueError(f"R={R!r} is out of range: allowed R > 0")
-    Pm = Q.copy()
-    K = np.zeros((n, 2))
-    for _ in range(max_sweeps):
-        K_old = K.copy()
-        for j in range(n - 1, -1, -1):
-            a, b = A[j], B[j]
-            Pb = Pm @ b
-            den = R + b @ Pb
-            K[j] = (Pb @ a) / den
-            Pm = Q + a.T @ Pm @ a - np.outer(a.T @ Pb, Pb @ a) / den
-            Pm = 0.5 * (Pm + Pm.T)
-        if np.max(np.abs(K - K_old)) <= tol * max(1.0, np.max(np.abs(K))):
-            break
-    return K
-
-
 def refine_orbit(params: OscillatorParams, point, period: int, *, phase: float = 0.0,
-                 steps_per_period: int = 200, tol: float = 1e-10, method: str = "auto",
+                 steps_per_period: int = STEPS_PER_PERIOD, tol: float = 1e-10, method: str = "auto",
                  fd_step: float = 1e-6) -> PeriodicOrbit:
     """The period-``period`` orbit through (or Newton-converged from) ``point`` = (x, v).
 

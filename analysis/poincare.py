@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, STEPS_PER_PERIOD, U_MAX
 from dwo_env.params import OscillatorParams
 from dwo_env.policies import as_policy
 
@@ -62,8 +63,8 @@ class PoincareSection(NamedTuple):
 
 
 def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, periods: int, *,
-                     phase: float = 0.0, steps_per_period: int = 200, policy=None,
-                     control_steps_per_period: int = 20, u_max: float = 0.1,
+                     phase: float = 0.0, steps_per_period: int = STEPS_PER_PERIOD, policy=None,
+                     control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, u_max: float = U_MAX,
                      task: str = "suppress", task_options: dict | None = None,
                      progress: bool | None = None, parallel: bool | None = None):
     """Stroboscopic samples ``(x, v)`` at ``t = phase/omega + kT`` after a transient.
@@ -157,9 +158,9 @@ class Orbit:
 
 
 def orbit(params: OscillatorParams, x0: float, v0: float, transient_periods: int, periods: int, *,
-          steps_per_period: int = 200, every: int = 1, policy=None,
-          control_steps_per_period: int = 20, u_max: float = 0.1, task: str = "suppress",
-          task_options: dict | None = None) -> Orbit:
+          steps_per_period: int = STEPS_PER_PERIOD, every: int = 1, policy=None,
+          control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, u_max: float = U_MAX,
+          task: str = "suppress", task_options: dict | None = None) -> Orbit:
     """The trajectory from ``(x0, v0)`` at t0 = 0 over ``periods`` periods after a transient.
 
     The same RK4 trajectory as [`poincare_section`][analysis.poincare.poincare_section] and [`analysis.lyapunov.max_lyapunov`][analysis.lyapunov.max_lyapunov]

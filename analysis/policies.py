@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, U_MAX, V_BOUND, X_BOUND
+
 __all__ = ["ControlSettings"]
 
 _TASK_OPTIONS = ("target_well", "command_periods", "x_bound", "v_bound")
@@ -26,20 +28,20 @@ class ControlSettings:
     stop a trajectory that leaves it).
     """
 
-    control_steps_per_period: int = 20
-    u_max: float = 0.1
+    control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD
+    u_max: float = U_MAX
     task: str = "suppress"
     target_well: float = 1.0
     command_periods: float = 10.0
-    x_bound: float = 10.0
-    v_bound: float = 10.0
+    x_bound: float = X_BOUND
+    v_bound: float = V_BOUND
 
     @property
     def command_steps(self) -> int:
         return max(1, int(round(self.command_periods * self.control_steps_per_period)))
 
     @classmethod
-    def make(cls, control_steps_per_period=20, u_max=0.1, task="suppress",
+    def make(cls, control_steps_per_period=CONTROL_STEPS_PER_PERIOD, u_max=0.1, task="suppress",
              task_options: dict | None = None) -> "ControlSettings":
         """Validate through [`dwo_env.settings.make_settings`][dwo_env.settings.make_settings] (same errors as the env's kwargs)."""
         from dwo_env.settings import make_settings

@@ -105,6 +105,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from dwo_env.defaults import STEPS_PER_PERIOD
 from dwo_env.dynamics import power_mode
 from dwo_env.params import FIELDS, OscillatorParams
 
@@ -557,7 +558,7 @@ def _check_grid_stability(params, dims, values, gamma_equals_q, spp, x0, v0, u_m
 # =========================================================================== public API
 def chaos_map(params: OscillatorParams, axes: Mapping, measures=DEFAULT_MEASURES, *,
               x0: float = 0.45, v0: float = 0.1, transient_periods: int = 100, periods: int = 300,
-              steps_per_period: int = 200, d0: float | None = None, renorm_every: int | None = None,
+              steps_per_period: int = STEPS_PER_PERIOD, d0: float | None = None, renorm_every: int | None = None,
               gamma_equals_q: bool = False, policy=None, control: dict | None = None,
               client=None, store=None, overwrite: bool = False, block_size: int | None = None,
               max_blocks: int | None = None, parallel: bool | None = None,

@@ -38,6 +38,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from dwo_env.defaults import STEPS_PER_PERIOD
 from dwo_env.params import OscillatorParams
 
 from ._checks import check_float, check_int
@@ -209,7 +210,7 @@ def zero_one_batch(series, *, n_c: int = 100, n_cut: int | None = None,
 
 def zero_one_section(params: OscillatorParams, x0: float, v0: float, transient_periods: int,
                      periods: int, *, phase: float = 0.0, observable: str = "x",
-                     steps_per_period: int = 200, policy=None, n_c: int = 100,
+                     steps_per_period: int = STEPS_PER_PERIOD, policy=None, n_c: int = 100,
                      seed: int | None = 0, **control) -> float:
     """K of the 0-1 test on the stroboscopic section of the orbit from ``(x0, v0)``.
 

@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import tasks
+from .defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS, U_MAX, V_BOUND, X_BOUND
 from .params import FIELDS, OscillatorParams, check_stability
 from .validation import check_number, check_positive
 
@@ -52,12 +53,12 @@ class EnvSettings:
 
     params: OscillatorParams
     task: str = "suppress"
-    u_max: float = 0.1
-    control_steps_per_period: int = 20
-    substeps: int = 10
+    u_max: float = U_MAX
+    control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD
+    substeps: int = SUBSTEPS
     max_periods: float = 100.0
-    x_bound: float = 10.0
-    v_bound: float = 10.0
+    x_bound: float = X_BOUND
+    v_bound: float = V_BOUND
     init_x: float = 1.5
     init_v: float = 1.0
     effort_weight: float | None = None
@@ -211,11 +212,11 @@ def make_settings(**kwargs) -> EnvSettings:
         s["shaping"] = bool(s["shaping"])
     s["gamma_follows_q"] = "gamma" not in kwargs
     box = {k: s.get(k, getattr(defaults, k)) for k in ("u_max", "x_bound", "v_bound", "init_x", "init_v")}
-    check_physics(params, control_steps_per_period=s.get("control_steps_per_period", 20),
-                  substeps=s.get("substeps", 10), **box)
+    check_physics(params, control_steps_per_period=s.get("control_steps_per_period", CONTROL_STEPS_PER_PERIOD),
+                  substeps=s.get("substeps", SUBSTEPS), **box)
     if "randomize" in s:
         s["randomize"] = _check_randomize(s["randomize"], params, s["gamma_follows_q"],
-                                          s.get("control_steps_per_period", 20), s.get("substeps", 10),
+                                          s.get("control_steps_per_period", CONTROL_STEPS_PER_PERIOD), s.get("substeps", SUBSTEPS),
                                           box)
     if "observe_params" in s:
         s["observe_params"] = _check_observe(s["observe_params"])
@@ -266,9 +267,9 @@ def _box_scale_logs(corners) -> tuple[float, float]:
     return bound, depth
 
 
-def check_physics(params: OscillatorParams, *, control_steps_per_period: int = 20,
-                  substeps: int = 10, scale_logs: tuple[float, ...] | None = None,
-                  u_max: float = 0.1, x_bound: float = 10.0, v_bound: float = 10.0,
+def check_physics(params: OscillatorParams, *, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD,
+                  substeps: int = SUBSTEPS, scale_logs: tuple[float, ...] | None = None,
+                  u_max: float = U_MAX, x_bound: float = X_BOUND, v_bound: float = V_BOUND,
                   init_x: float = 1.5, init_v: float = 1.0) -> None:
     """Refuse, with a ValueError naming the fields, parameters the env cannot honestly simulate.
 
@@ -314,7 +315,7 @@ RANDOMIZABLE = ("alpha", "p", "q", "delta", "gamma", "mu")
 
 
 def _check_randomize(spec, params: OscillatorParams, gamma_follows_q: bool,
-                     control_steps_per_period: int = 20, substeps: int = 10,
+                     control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS,
                      box: dict | None = None) -> tuple:
     if spec is None:
         return ()

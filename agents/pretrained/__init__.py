@@ -54,6 +54,8 @@ import os
 import re
 from pathlib import Path
 
+from dwo_env.defaults import U_MAX
+
 __all__ = ["load", "env_kwargs", "card", "available", "write_card", "verify_files",
            "space_record", "record_manifest", "PretrainedError", "MANIFEST", "KINDS"]
 
@@ -327,7 +329,7 @@ def load(name: str, directory: str | os.PathLike | None = None):
         try:
             kw = meta["env_kwargs"]
             params = OscillatorParams(**{k: kw[k] for k in FIELDS if k in kw})
-            return build_agent(model, params, float(kw.get("u_max", 0.1)), meta["locks"])
+            return build_agent(model, params, float(kw.get("u_max", U_MAX)), meta["locks"])
         except (KeyError, TypeError, ValueError) as exc:
             raise PretrainedError(f"pretrained agent {name!r}: the OGY locks of {name}.json do not "
                                   f"build ({type(exc).__name__}: {exc})") from exc

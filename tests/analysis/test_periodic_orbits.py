@@ -7,8 +7,9 @@ import pytest
 from scipy.integrate import simpson, solve_ivp
 from scipy.linalg import expm
 
+from agents.lqr import periodic_lqr
 from analysis.periodic_orbits import (find_periodic_orbits, orbit_linearization, period_map,
-                                      period_map_jacobian, periodic_lqr)
+                                      period_map_jacobian)
 from dwo_env import OscillatorParams
 from dwo_env.dynamics import double_well_rhs_numpy
 
