@@ -56,7 +56,8 @@ from ._checks import MAX_STEPS, MAX_STEPS_PER_PERIOD, check_samples, check_stabi
 from ._tangent import rk4_stage_jacobians, tangent_step
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbits", "period_map", "period_map_jacobian",
-           "orbit_linearization", "refine_orbit", "MAX_PERIOD"]
+           "orbit_linearization", "refine_orbit", "MAX_PERIOD", "NEWTON_TOL", "NEWTON_MAX_ITER",
+           "FD_STEP", "MERGE_TOL"]
 
 # Bounds of the arguments (each refusal a ValueError naming the argument and its range; the RK4
 # grid also passes the env's stability check, analysis._checks.check_stability):
@@ -66,6 +67,25 @@ MAX_PERIOD = 12
 MAX_STARTS, MAX_GRID, MAX_SEEDS, MAX_ITER = 10**4, 1000, 10**5, 10**4
 #: Largest ``|box|`` component and smallest/largest ``fd_step``.
 MAX_BOX, FD_STEP_RANGE = 1e6, (1e-12, 1e-2)
+
+# Newton and orbit-search tolerances (the defaults of the keywords named in each comment):
+#: Residual ``|S^k(z) - z|`` below which Newton has converged (``tol``).
+NEWTON_TOL = 1e-10
+#: Newton iterations per seed (``max_iter``).
+NEWTON_MAX_ITER = 40
+#: Step halvings of the damped Newton step before a seed is dropped as stuck.
+NEWTON_MAX_HALVINGS = 12
+#: ``|det(J - I)|`` below which the Newton system is singular (the seed takes no step).
+NEWTON_SINGULAR_DET = 1e-14
+#: Box ``|x|, |v| <`` within which ``refine_orbit``'s Newton iterates stay active.
+REFINE_BOX = (1e3, 1e3)
+#: Central finite-difference step of Jacobians, relative to ``max(1, |z|)`` (``fd_step``).
+FD_STEP = 1e-6
+#: Distance below which two orbit points are one (duplicates, minimal period) (``merge_tol``).
+MERGE_TOL = 1e-6
+#: Half-period partner match: distance below ``max(merge_tol, PARTNER_RESIDUAL_FACTOR*residual +
+#: PARTNER_ABS_TOL)``.
+PARTNER_RESIDUAL_FACTOR, PARTNER_ABS_TOL = 1e3, 1e-8
 
 
 def _int(name, value, *, low, high) -> int:
@@ -265,7 +285,7 @@ def _tangent_map(x, v, c, s, h, n, P, pm, qm, J):
 
 
 def period_map_jacobian(params: OscillatorParams, z, k: int = 1, *, phase: float = 0.0,
-                        steps_per_period: int = STEPS_PER_PERIOD, method: str = "auto", fd_step: float = 1e-6):
+                        steps_per_period: int = STEPS_PER_PERIOD, method: str = "auto", fd_step: float = FD_STEP):
     """``(S^k(z), dS^k/dz)`` for a batch ``z`` (n, 2): images (n, 2) and Jacobians (n, 2, 2).
 
     ``method="variational"`` (the default for p >= 1) integrates the variational equations with
@@ -356,7 +376,7 @@ def _newton(params, z, k, phase, spp, method, fd_step, tol, max_iter, box):
             break
         A = J[active] - eye
         det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
-        good = np.abs(det) > 1e-14
+        good = np.abs(det) > NEWTON_SINGULAR_DET
         step = np.zeros((active.sum(), 2))
         Fa = F[active]
         step[good] = -np.linalg.solve(A[good], Fa[good][..., None])[..., 0]
@@ -365,7 +385,7 @@ def _newton(params, z, k, phase, spp, method, fd_step, tol, max_iter, box):
         best_F = nF[active].copy()
         lam = 1.0
         pending = good.copy()
-        for _h in range(12):
+        for _h in range(NEWTON_MAX_HALVINGS):
             trial = za + lam * step
             tF = np.linalg.norm(_pmap(params, trial, k, phase=phase, steps_per_period=spp)
                                 - trial, axis=1)
@@ -397,8 +417,8 @@ def find_periodic_orbits(params: OscillatorParams, max_period: int, *, phase: fl
                          steps_per_period: int = STEPS_PER_PERIOD, periods: tuple[int, ...] | None = None,
                          n_starts: int = 8, seed_periods: int = 400, transient_periods: int = 100,
                          seed_radius: float = 0.3, grid: int = 12, box=(2.5, 2.5),
-                         max_seeds: int = 400, tol: float = 1e-10, max_iter: int = 40,
-                         merge_tol: float = 1e-6, method: str = "auto", fd_step: float = 1e-6,
+                         max_seeds: int = 400, tol: float = NEWTON_TOL, max_iter: int = NEWTON_MAX_ITER,
+                         merge_tol: float = MERGE_TOL, method: str = "auto", fd_step: float = FD_STEP,
                          seed: int = 0) -> list[PeriodicOrbit]:
     """The periodic orbits of the stroboscopic map at ``phase``, periods 1 to ``max_period``.
 
@@ -537,14 +557,14 @@ def _partners(params, orbits, phase, spp, merge_tol):
             if q["period"] != o["period"]:
                 continue
             d = np.min(np.linalg.norm(q["points"] - img[0], axis=1))
-            if d < max(merge_tol, 1e3 * o["residual"] + 1e-8):
+            if d < max(merge_tol, PARTNER_RESIDUAL_FACTOR * o["residual"] + PARTNER_ABS_TOL):
                 out[i] = j
                 break
     return out
 
 
 def orbit_linearization(orbit: PeriodicOrbit, control_steps_per_period: int, *,
-                        fd_step: float = 1e-6):
+                        fd_step: float = FD_STEP):
     """The orbit sampled at the starts of the env's control intervals, with the interval maps'
     linearisation: the data of a per-interval (periodic) controller.
 
@@ -609,8 +629,8 @@ def orbit_linearization(orbit: PeriodicOrbit, control_steps_per_period: int, *,
 
 
 def refine_orbit(params: OscillatorParams, point, period: int, *, phase: float = 0.0,
-                 steps_per_period: int = STEPS_PER_PERIOD, tol: float = 1e-10, method: str = "auto",
-                 fd_step: float = 1e-6) -> PeriodicOrbit:
+                 steps_per_period: int = STEPS_PER_PERIOD, tol: float = NEWTON_TOL, method: str = "auto",
+                 fd_step: float = FD_STEP) -> PeriodicOrbit:
     """The period-``period`` orbit through (or Newton-converged from) ``point`` = (x, v).
 
     Raises ValueError when Newton does not converge to ``|S^k(z) - z| < tol``.
@@ -625,7 +645,7 @@ def refine_orbit(params: OscillatorParams, point, period: int, *, phase: float =
     if method == "auto":
         method = "variational" if params.p >= 1.0 else "fd"
     z, res, J = _newton(params, pt.reshape(1, 2), k, phase, spp, method,
-                        fd_step, tol, 40, np.array([1e3, 1e3]))
+                        fd_step, tol, NEWTON_MAX_ITER, np.array(REFINE_BOX))
     if not (np.isfinite(res[0]) and res[0] < tol):
         raise ValueError(f"no period-{k} orbit found from point={list(point)!r} (residual {res[0]:.3g})")
     pts = _orbit_points(params, z[0], k, phase, spp)[:k]

@@ -195,15 +195,37 @@ def test_sb3_adapter_and_as_policy():
 
 
 def test_real_sb3_model():
+    """A real SB3 model acts in the closed loop exactly as its deterministic ``predict``: the
+    same lambda_1 bit for bit as an explicit callable, a force that is not zero, and the section
+    of the env's own rollout under the same model."""
     sb3 = pytest.importorskip("stable_baselines3")
     env = gym.make("DoubleWell-v0", mu=0.24)
     model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0, device="cpu")
-    b = max_lyapunov_batch(PAPER.replace(mu=0.24), np.linspace(-1, 1, 4), 0.1, 2, 5,
-                           policy=from_sb3(model))
-    assert b.lam.shape == (4,) and np.all(np.isfinite(b.lam)) and b.closed_loop
-    xs, _ = poincare_section(PAPER.replace(mu=0.24), 0.45, 0.1, 1, 3, policy=model)
-    assert xs.shape == (3,)
+    P = PAPER.replace(mu=0.24)
+    b = max_lyapunov_batch(P, np.linspace(-1, 1, 4), 0.1, 2, 5, policy=from_sb3(model), seed=1)
+    ref = max_lyapunov_batch(P, np.linspace(-1, 1, 4), 0.1, 2, 5, seed=1,
+                             policy=lambda o: model.predict(o, deterministic=True)[0])
+    assert b.closed_loop and np.array_equal(b.lam, ref.lam) and np.all(np.isfinite(b.lam))
+    assert np.all(b.u_rms > 0)  # the untrained model's actions are not zero: it acts
+    xs, _ = poincare_section(P, 0.45, 0.1, 1, 3, policy=model)
     env.close()
+    pol = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
+    ex, _, _, _ = _env_rollout(0.24, 4 * 20, pol)
+    # the section samples x at t = T, 2T, 3T (the first at the end of the 1-period transient)
+    np.testing.assert_allclose(xs, ex[20:61:20], rtol=0, atol=1e-9)
+
+
+def test_a_stabilising_feedback_turns_the_chaotic_exponent_negative():
+    """At the paper's chaotic case (mu = 0.24) the open-loop lambda_1 is positive from every
+    start; velocity feedback u = u_max*clip(-2 v) (u_max = 0.2) adds damping and makes it negative."""
+    x0 = np.linspace(-1, 1, 3)
+    P = PAPER.replace(mu=0.24)
+    open_ = max_lyapunov_batch(P, x0, 0.1, 30, 100, seed=1)
+    closed = max_lyapunov_batch(P, x0, 0.1, 30, 100, seed=1, u_max=0.2,
+                                policy=lambda o: (-2.0 * o[:, 1:2]).astype(np.float32))
+    assert np.all(open_.lam > 0.05), open_.lam
+    assert np.all(closed.lam < -0.1), closed.lam
+    assert np.all(closed.u_rms > 0.01) and np.all(closed.u_abs_max <= 0.2 + 1e-12)
 
 
 @pytest.mark.parametrize("bad,match", [
