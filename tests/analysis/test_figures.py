@@ -1,4 +1,4 @@
-"""The figure scripts run (quick mode) and write their PNGs and CSVs."""
+"""The figure scripts run (quick mode) and write PNGs and CSVs whose numbers match the paper and the docs."""
 
 import numpy as np
 import pytest
@@ -7,11 +7,23 @@ from analysis.figures import fig5, fig6
 
 
 def test_fig5_quick(tmp_path, capsys):
+    """The quick Fig. 5 sweep (mu step 0.025, 50 + 200 periods) has the paper's signs: lambda_1 < 0
+    below the Melnikov amplitude mu_c = 0.0995 (no chaos possible), lambda_1 > 0 inside both of
+    the paper's chaotic windows [0.23, 0.27] and [0.33, 0.38] (at mu = 0.25 and 0.35: inside
+    the windows found here as well, docs/diagnostics.md)."""
+    from dwo_env.melnikov import critical_amplitude
+
     assert fig5.main(["--out", str(tmp_path), "--quick"]) == 0
     for name in ("fig5.png", "fig5.csv", "fig5_bifurcation.csv", "fig5_windows.csv"):
         assert (tmp_path / name).stat().st_size > 0
     data = np.loadtxt(tmp_path / "fig5.csv", delimiter=",", skiprows=1)
-    assert data.shape == (21, 5)
+    mu, lam = data[:, 0], data[:, 1]
+    np.testing.assert_allclose(mu, np.linspace(0, 0.5, 21), atol=1e-12)
+    mu_c = critical_amplitude(fig5.PARAMS)
+    assert mu_c == pytest.approx(0.0995012, rel=1e-6)  # the docs' value (docs/melnikov.md)
+    assert np.all(lam[mu < mu_c] < 0), lam[mu < mu_c]
+    for m in (0.25, 0.35):
+        assert lam[np.argmin(np.abs(mu - m))] > 0.02, (m, lam)
     assert "paper" in capsys.readouterr().out
 
 
@@ -23,11 +35,22 @@ def test_fig5_windows_helper():
 
 
 def test_fig6_quick(tmp_path):
+    """Fig. 6's trial points against the paper and the docs: mu_c(omega = 1.1) = 0.0995012;
+    mu = 0.05 (below it) regular, lambda_1 = -0.1110 (docs/diagnostics.md) and K ~ 0; mu = 0.24
+    (above it) chaotic, lambda_1 > 0 and K ~ 1."""
     assert fig6.main(["--out", str(tmp_path), "--quick"]) == 0
     for name in ("fig6.png", "fig6_orbits.csv", "fig6_poincare.csv", "fig6_points.csv"):
         assert (tmp_path / name).stat().st_size > 0
-    pts = (tmp_path / "fig6_points.csv").read_text().splitlines()
-    assert len(pts) == 3
+    pts = np.genfromtxt(tmp_path / "fig6_points.csv", delimiter=",", names=True)
+    assert list(pts["mu"]) == [0.05, 0.24]
+    np.testing.assert_allclose(pts["mu_c"], 0.0995012, rtol=1e-6)
+    np.testing.assert_allclose(pts["mu_over_alpha"], [0.5, 2.4])
+    regular, chaotic = pts[0], pts[1]
+    assert regular["lambda1"] == pytest.approx(-0.1110, abs=0.005) and regular["K_01"] < 0.1
+    assert chaotic["lambda1"] > 0.05 and chaotic["K_01"] > 0.8
+    # the Melnikov curve (Fig. 6a) passes through mu_c/alpha at the dashed omega = 1.1
+    w, r = np.loadtxt(tmp_path / "fig6a_melnikov.csv", delimiter=",", skiprows=1).T
+    assert np.interp(1.1, w, r) == pytest.approx(0.995012, rel=1e-3)
 
 
 def test_fig4_reduced_run_writes_its_files(tmp_path, monkeypatch, capsys):
