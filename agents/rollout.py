@@ -118,8 +118,8 @@ def numpy_policy(model):
 
     The same layers as ``model.predict(obs, deterministic=True)`` with the weights copied out of
     torch once (float32 throughout, then SB3's clip or unscale to the action box), without
-    torch's per-call overhead: for a 64x64 MLP on 32 rows about 20 us a call against 0.7 ms
-    (``benchmarks/bench_train.py`` prints the ratio). The actions agree with ``predict``'s to
+    torch's per-call overhead (``benchmarks/bench_train.py`` prints the ratio against
+    ``predict``). The actions agree with ``predict``'s to
     float32 rounding (a few ulp; torch itself is not bitwise the same across batch sizes), so a
     chaotic closed loop evaluated with it follows a different trajectory than with ``predict``
     while its statistics agree (tested). Later changes to the model's weights are not seen.

@@ -2,9 +2,9 @@
 
 SB3 on this kit's small MLPs (64x64) is dominated by per-call overhead, and torch's default
 intra-op threads (one per core) only add hand-offs: a plain SB3 PPO run on
-`dwo_env.vector_env.make_sb3_vec_env` took 63 s with torch's default threads and 4.8 s
+`dwo_env.vector_env.make_sb3_vec_env` ran many times slower with torch's default threads than
 with ``torch.set_num_threads(1)`` on the 2-core dev machine (issue 19;
-``benchmarks/bench_train.py`` prints the ratio for the tuned configuration). So the kit runs
+``benchmarks/bench_train.py`` prints the ratio on yours). So the kit runs
 torch single-threaded unless told otherwise:
 
 1. an explicit ``torch_threads=k`` ([`agents.train.train`][agents.train.train], `torch_threads`) wins;

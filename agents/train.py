@@ -326,8 +326,8 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
     torch_threads : int, optional
         torch's thread count during the run (restored after). None: the kit's rule
         (`agents.threads`: ``DWO_TORCH_THREADS`` if set, torch's own setting if
-        ``OMP_NUM_THREADS`` is set, else 1; torch's default threads made PPO ~12x slower on the
-        2-core machine).
+        ``OMP_NUM_THREADS`` is set, else 1; torch's default threads made PPO slower on the
+        2-core machine: ``benchmarks/bench_train.py`` prints the ratio).
     """
     import torch  # noqa: F401  (loaded before the thread count is set)
 

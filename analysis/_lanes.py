@@ -11,8 +11,8 @@ Conventions shared by every kernel here
   periods of ``spp`` RK4 steps (``h = T/spp``). At every period start the forcing phase is
   re-anchored exactly, ``(cos, sin)(omega*t0 + 2*pi*k) = (c0, s0)``; inside a period it is
   advanced by the rotation ``(ch, sh) = (cos, sin)(omega*h/2)`` at every RK4 stage, as in the
-  env. The phase therefore never drifts (the env rotates by one control interval at a time
-  instead; the two differ by rounding, ~1e-15).
+  env. The phase therefore never drifts (the env rotates the same way but is never re-anchored:
+  it rotates on through the period ends; the two differ by rounding, ~1e-15 per period).
 * "Lanes" are independent trajectories advanced together, steps outer, lanes inner, separate
   scalar stores, so LLVM vectorises the lane loop (SIMD). The power modes of the damping and
   restoring terms ([`dwo_env.dynamics.power_mode`][dwo_env.dynamics.power_mode]) and the Lyapunov switch must be

@@ -1,7 +1,8 @@
 """Tangent-space kernels (private): one RK4 step with its stage Jacobians and the RK4 step of a
 tangent vector, shared by the Lyapunov spectrum (`tangent_run`, used by
 [`analysis.lyapunov.lyapunov_spectrum`][analysis.lyapunov.lyapunov_spectrum]) and the periodic-orbit tangent map
-([`analysis.periodic_orbits`][analysis.periodic_orbits]). Smooth vector field only (p >= 1 or p = 0, q >= 2).
+([`analysis.periodic_orbits`][analysis.periodic_orbits]). Smooth vector field only: p >= 1 (the callers refuse p < 1, dry friction p = 0 included, whose
+``sgn(v)`` jump the Jacobian misses), q >= 2.
 
 Short names: ``alpha, p, q, delta, gamma, mu`` are the [`dwo_env.OscillatorParams`][dwo_env.params.OscillatorParams] fields;
 ``pm, qm`` the power modes of p and q - 1 ([`dwo_env.dynamics.power_mode`][dwo_env.dynamics.power_mode]); ``h`` the RK4

@@ -19,7 +19,10 @@ observation is written), reward, energy, safety cost and termination status
   and Lyapunov companions), ``task.terminate = 0`` and the probed variant of step 2
   ([`dwo_env.probe`][dwo_env.probe]: section samples, trajectory, renormalisation between substeps),
 
-so the three agree by construction. With ``task.terminate = 0`` a row that leaves the box or
+so the three share one step's code. The two envs agree bitwise; the diagnostics follow the
+env's trajectory to rounding only (their RK4 step is ``T/steps_per_period`` and they re-anchor
+the forcing phase at every period end, see [`dwo_env.probe`][dwo_env.probe]: ~1e-15 per
+period; tested). With ``task.terminate = 0`` a row that leaves the box or
 overflows keeps integrating (no termination, no penalty), the setting for diagnostics.
 
 Records
@@ -495,7 +498,7 @@ def closed_loop_kernel(p_mode: int, q_mode: int, per_row: bool = False, probed: 
     reward, energy, cost, status, target, x, v)``: the number of non-finite actions (when it
     is not 0 nothing was changed; the envs raise), of rows that terminated or were truncated,
     and row 0's results (the single env reads them from the return value: one tuple instead
-    of a read of the structured row, ~1.5 us less per step).
+    of a read of the structured row, which costs more per step).
 
     ``probed``: the closed-loop diagnostics' kernel, ``closed_loop_probed_step(actions, physics,
     task, state, rows, obs, probe)`` with a [`dwo_env.probe.Probe`][dwo_env.probe.Probe]: the same steps with
@@ -523,8 +526,8 @@ def _compiled_closed_loop(p_mode: int, q_mode: int, per_row: bool, probed: bool)
 def entry_point(kernel, *args):
     """``kernel`` compiled for the types of ``args``, as a callable that skips numba's dispatch.
 
-    Numba's dispatcher types every argument at every call (about 4 us for a named tuple of
-    arrays); the compiled overload's entry point does not. The caller must pass arguments of
+    Numba's dispatcher types every argument at every call (a named tuple of arrays costs one
+    unboxing per field); the compiled overload's entry point does not. The caller must pass arguments of
     exactly these types afterwards (the envs allocate them once).
     """
     kernel.compile(tuple(_typeof(a) for a in args))

@@ -81,8 +81,8 @@ def from_sb3(model, deterministic: bool = True, torch_threads: int | None = 1) -
 
     ``torch_threads``: torch's intra-op thread count during each ``predict`` call (restored
     afterwards; ignored when torch is not loaded). The diagnostics call predict once per control
-    step on small batches, where thread hand-offs cost more than they give: for 64 rows of a
-    64x64 MLP on 2 shared cores, 0.3 ms per call with 1 thread against 0.5-4 ms with 2. None
+    step on small batches, where thread hand-offs cost more than they give
+    (``benchmarks/bench_train.py`` prints the ratio on your machine). None
     leaves torch's setting alone.
     """
     if not hasattr(model, "predict"):

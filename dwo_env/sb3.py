@@ -62,7 +62,7 @@ class DoubleWellSB3VecEnv(VecEnv):
     info_keys : sequence of str, optional
         Only these of the env's info keys go into ``infos`` (``()``: none, only SB3's own
         ``TimeLimit.truncated`` and ``terminal_observation``); default all. Building the
-        per-env dicts costs about as much as the batched step itself (~10 us per env), so a
+        per-env dicts costs about as much as the batched step itself, so a
         training loop that reads no info key can pass ``()``.
     """
 

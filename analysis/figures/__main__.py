@@ -2,7 +2,7 @@
 
 ``fig4`` (mu_c / alpha against omega, p and q), ``fig5`` (lambda_1 and the bifurcation diagram
 against mu: minutes), ``fig6`` (Melnikov curve, phase portraits, Poincare maps), ``fig_maps``
-(chaos maps over (mu, omega) and (p, q); needs the ``dist`` extra (xarray), ~2 min, ``--quick``
+(chaos maps over (mu, omega) and (p, q); needs the ``dist`` extra (xarray), the longest; ``--quick``
 for coarse grids) and ``fig_orbits`` (the periodic-orbit catalogue, written into
 ``OUT/orbits``, where the repository keeps it). All by default.
 """

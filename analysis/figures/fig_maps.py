@@ -12,8 +12,8 @@ Every point starts from (x0, v0) = (0.45, 0.1) at t0 = 0; RK4 with 200 steps per
 transient + 300 averaged periods (``--quick``: 50 + 100). Resolutions: 120 x 120 (mu, omega)
 and 64 x 64 (p, q) (``--quick``: 30 x 30 and 16 x 16). The (p, q) map is the slow one: with p
 and q varying from point to point every power is a ``pow`` call (about 10x the sqrt/integer
-fast paths). On the shared 2-core machine this was written on (load ~4) the full run took
-100 s, 22 s for (mu, omega) and 75 s for (p, q); ``--quick`` about 5 s (timings are printed). The data are saved beside the PNGs as netCDF
+fast paths), so the (p, q) map takes several times the (mu, omega) one; ``--quick`` runs coarse
+grids (the script prints its timings). The data are saved beside the PNGs as netCDF
 (``fig_maps_mu_omega.nc``, ``fig_maps_p_q.nc``: every measure on the grid, settings in the attrs).
 
     python -m analysis.figures.fig_maps --out figures [--quick] [--scheduler tcp://host:8786]
