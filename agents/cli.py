@@ -27,9 +27,12 @@ from __future__ import annotations
 
 import argparse
 import ast
+import hashlib
 import json
 import math
+import runpy
 import sys
+import time
 from pathlib import Path
 
 from .policy_names import POLICY_NAMES, UsageError, _tuned_pyragas, build_policies  # noqa: F401 (re-exported)
@@ -106,7 +109,7 @@ EXTRAS = {"stable_baselines3": "agents", "torch": "agents", "yaml": "agents", "r
 def _check_env_kwargs(task: str, env_kwargs: dict, option: str = "--env-kwargs") -> dict:
     """``env_kwargs`` validated against DoubleWell-v0's arguments (a bad key or value is a
     usage error naming the argument and its allowed range)."""
-    from dwo_env.settings import make_settings
+    from dwo_env.settings import make_settings  # lazy: keeps the CLI's start fast
 
     try:
         make_settings(**{**env_kwargs, "task": task})
@@ -122,7 +125,7 @@ def _trained_algos() -> tuple[str, ...]:
 
 
 def _shipped_agents() -> list[str]:
-    from . import pretrained
+    from . import pretrained  # lazy: keeps the CLI's start fast
 
     try:
         return pretrained.available()
@@ -143,7 +146,7 @@ def scores_of(res) -> dict:
     """Per-start arrays of an EvalResult for aggregation across runs: every per-start metric
     (``per_ic``), ``regular`` (suppress: 1 where lambda1 < 0 and K < 0.1) and, for jump, ``met``
     (one value per run: the fraction of switch commands met)."""
-    import numpy as np
+    import numpy as np  # lazy: keeps the CLI's start fast
 
     out = {k: np.asarray(v, dtype=float) for k, v in res.per_ic.items()
            if np.ndim(v) == 1 and len(v) == res.n}
@@ -155,8 +158,8 @@ def scores_of(res) -> dict:
 
 
 def _save_result(res, folder: Path, stem: str = "evaluation"):
-    from .evaluate import format_table
-    from .stats import save_scores
+    from .evaluate import format_table  # lazy: keeps the CLI's start fast
+    from .stats import save_scores  # lazy: keeps the CLI's start fast
 
     table = format_table([res])
     (folder / f"{stem}.txt").write_text(table + "\n")
@@ -172,9 +175,9 @@ def aggregate_results(results, label: str, out: Path | None = None, **meta) -> s
     """The across-runs table (IQM and mean with stratified-bootstrap intervals) of EvalResults of
     the same task and starts; with ``out``, the per-run, per-start arrays go to
     ``out/scores.npz`` and the table to ``out/aggregate.txt``."""
-    import numpy as np
+    import numpy as np  # lazy: keeps the CLI's start fast
 
-    from .stats import aggregate, format_aggregate, save_scores
+    from .stats import aggregate, format_aggregate, save_scores  # lazy: keeps the CLI's start fast
 
     per = [scores_of(r) for r in results]
     keys = [k for k in per[0] if all(k in p for p in per)]
@@ -191,8 +194,8 @@ def aggregate_results(results, label: str, out: Path | None = None, **meta) -> s
 
 
 def cmd_train(args):
-    from .evaluate import evaluate, evaluation_kwargs
-    from .train import algo_class, parse_seeds, train
+    from .evaluate import evaluate, evaluation_kwargs  # lazy: keeps the CLI's start fast
+    from .train import algo_class, parse_seeds, train  # lazy: keeps the CLI's start fast
 
     if args.final_eval:
         _check_horizon(args._parser, args.final_periods, args.transient)
@@ -222,12 +225,10 @@ def cmd_train(args):
             group = None
             configs = [dict(base, seed=args.seed, out=args.out)]
         else:
-            import time
-
             group = Path(args.out) / f"{args.algo}_{args.task}_seeds_{time.strftime('%Y%m%d-%H%M%S')}"
             configs = [dict(base, seed=s, out=str(group), name=f"s{s}") for s in seeds]
         if args.dask:
-            from .distributed import train_many
+            from .distributed import train_many  # lazy: keeps the CLI's start fast
 
             runs = train_many([dict(c, progress_bar=False) for c in configs], client=args.dask)
         else:
@@ -237,7 +238,7 @@ def cmd_train(args):
         print(f"run folder: {run}")
         if not args.final_eval:
             continue
-        import yaml
+        import yaml  # lazy: keeps the CLI's start fast
 
         cfg = yaml.safe_load((Path(run) / "config.yml").read_text())
         ekw = {k: v for k, v in evaluation_kwargs(cfg["env_kwargs"]).items() if k != "task"}
@@ -256,7 +257,7 @@ def cmd_train(args):
 
 
 def _expand_runs(pattern: str) -> list[Path]:
-    import glob
+    import glob  # lazy: keeps the CLI's start fast
 
     runs = sorted(Path(p) for p in glob.glob(pattern) if (Path(p) / "config.yml").exists())
     if not runs:
@@ -269,8 +270,8 @@ def task_point(task: str) -> dict:
     settings of the task's shipped agent's card evaluation (suppress: mu = 0.24, u_max = 0.1;
     jump: mu = 0.05, u_max = 0.1, command_periods = 10), without its reward weights, its
     observation layout or its episode length; the same whichever policies are listed."""
-    from . import pretrained
-    from .evaluate import REWARD_KEYS, evaluation_kwargs
+    from . import pretrained  # lazy: keeps the CLI's start fast
+    from .evaluate import REWARD_KEYS, evaluation_kwargs  # lazy: keeps the CLI's start fast
 
     try:
         kw = evaluation_kwargs(pretrained.card(task)["evaluation"]["env_kwargs"])
@@ -288,7 +289,7 @@ def _unique(labels) -> list[str]:
 
 
 def cmd_evaluate(args):
-    from .evaluate import REWARD_KEYS, evaluate, format_table
+    from .evaluate import REWARD_KEYS, evaluate, format_table  # lazy: keeps the CLI's start fast
 
     _check_horizon(args._parser, args.periods, args.transient)
     given = _check_env_kwargs(args.task, _kv(args.env_kwargs))
@@ -335,9 +336,9 @@ def cmd_evaluate(args):
         print("\n" + text)
         aggregates.append(text)
     if out:
-        import numpy as np
+        import numpy as np  # lazy: keeps the CLI's start fast
 
-        from .stats import save_scores
+        from .stats import save_scores  # lazy: keeps the CLI's start fast
 
         out.mkdir(parents=True, exist_ok=True)
         (out / "evaluation.txt").write_text("\n\n".join([table] + aggregates) + "\n")
@@ -348,7 +349,7 @@ def cmd_evaluate(args):
                                             for r in results for k, v in scores_of(r).items()},
                     runs=[r.name for r in results], task=args.task, reward=results[0].reward,
                     policies=ids, **ev)
-        from .plots import plot_comparison
+        from .plots import plot_comparison  # lazy: keeps the CLI's start fast
 
         plot_comparison(results, out / "comparison.png")
         print(f"wrote {out}/evaluation.txt, evaluation.json, per_start.npz, comparison.png"
@@ -359,9 +360,7 @@ def cmd_evaluate(args):
 def compare_to_card(card_metrics: dict, new_metrics: dict) -> tuple[list, bool]:
     """Rows ``(metric, card, new, verdict)`` and whether every checked metric is inside the
     card's 95% interval (``verdict``: "ok", "OUTSIDE", or "-" where the card gives no interval)."""
-    import math
-
-    from .stats import format_estimate
+    from .stats import format_estimate  # lazy: keeps the CLI's start fast
 
     rows, ok = [], True
     for key, val in card_metrics.items():
@@ -383,9 +382,9 @@ def compare_to_card(card_metrics: dict, new_metrics: dict) -> tuple[list, bool]:
 
 
 def cmd_reproduce(args):
-    from . import pretrained
-    from .evaluate import evaluate
-    from .train import algo_class, train
+    from . import pretrained  # lazy: keeps the CLI's start fast
+    from .evaluate import evaluate  # lazy: keeps the CLI's start fast
+    from .train import algo_class, train  # lazy: keeps the CLI's start fast
 
     if args.name not in pretrained.available():
         args._parser.error(f"no shipped agent {args.name!r}; available: {', '.join(pretrained.available())}")
@@ -399,7 +398,7 @@ def cmd_reproduce(args):
     _check_horizon(args._parser, periods, args.transient)
     same_config = True
     if args.run:
-        import yaml
+        import yaml  # lazy: keeps the CLI's start fast
 
         run = Path(args.run)
         if not (run / "config.yml").exists():
@@ -415,8 +414,6 @@ def cmd_reproduce(args):
             print(f"NOTE: {run} was not trained with the card's algo, seed, hyperparameters and env_kwargs")
     exact = same_config and steps == int(card["n_timesteps"]) and n == ev["n"] and periods == ev["periods"]
     if not args.run:
-        import time
-
         hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
         print(f"retraining {args.name}: {card['algo'].upper()} task {card['task']}, seed {card['seed']}, "
               f"{steps:,} steps (card: {int(card['n_timesteps']):,}; the card's run took "
@@ -450,9 +447,7 @@ def policy_id(run) -> str:
     """What makes the runs of one policy: a run folder's algorithm, task and configuration
     (``config.yml`` without ``n_timesteps``; the seed lives in ``args.json``), as
     ``"ppo suppress config 1a2b3c4d"``. Runs of one ``dwo train --seeds`` share it."""
-    import hashlib
-
-    import yaml
+    import yaml  # lazy: keeps the CLI's start fast
 
     cfg = yaml.safe_load((Path(run) / "config.yml").read_text()) or {}
     cfg.pop("n_timesteps", None)
@@ -473,9 +468,9 @@ def load_runs_scores(paths) -> tuple[dict, list, list]:
     UsageError
         A file is missing or not a saved per-start file, or no metric is shared by every run.
     """
-    import numpy as np
+    import numpy as np  # lazy: keeps the CLI's start fast
 
-    from .stats import load_scores
+    from .stats import load_scores  # lazy: keeps the CLI's start fast
 
     rows, names, policies = {}, [], []
     for path in paths:
@@ -518,7 +513,7 @@ def load_runs_scores(paths) -> tuple[dict, list, list]:
 
 
 def cmd_aggregate(args):
-    from .stats import aggregate, format_aggregate, save_scores
+    from .stats import aggregate, format_aggregate, save_scores  # lazy: keeps the CLI's start fast
 
     scores, names, policies = load_runs_scores(args.files)
     distinct = list(dict.fromkeys(policies))
@@ -547,7 +542,7 @@ def cmd_aggregate(args):
 def cmd_figures(args):
     # analysis.figures ships in the wheel: the figures are recomputed from scratch (fig5's sweep
     # and the chaos maps take minutes), nothing is read from a checkout
-    from analysis.figures.__main__ import main as figures_main
+    from analysis.figures.__main__ import main as figures_main  # lazy: keeps the CLI's start fast
 
     figures_main(["--out", args.out, "--only", *args.only] + (["--quick"] if args.quick else []))
     print(f"figures written to {Path(args.out).resolve()}")
@@ -563,8 +558,6 @@ def _benchmarks_dir() -> Path | None:
 
 
 def cmd_bench(args):
-    import runpy
-
     root = _benchmarks_dir()
     if root is None:
         raise SystemExit("dwo bench runs the scripts benchmarks/bench_*.py of a source checkout, which "
@@ -592,11 +585,11 @@ def _missing_extra(exc: ModuleNotFoundError) -> str | None:
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict]:
     """The ``dwo`` parser and its subcommand parsers by name."""
-    from dwo_env import __version__
+    from dwo_env import __version__  # lazy: keeps the CLI's start fast
 
-    from analysis.figures.__main__ import FIGURES
+    from analysis.figures.__main__ import FIGURES  # lazy: keeps the CLI's start fast
 
-    from .evaluate import EVAL_SEED
+    from .evaluate import EVAL_SEED  # lazy: keeps the CLI's start fast
 
     agents = _shipped_agents()
     shipped = ("Shipped agents (pretrained:NAME): " + ", ".join(agents) + ".") if agents else ""

@@ -36,11 +36,17 @@ import math
 
 import numpy as np
 
+from analysis.optimal_control import OrbitNeighbourhood, Well, hold_time, slice_of, min_time, min_cost
+from analysis.periodic_orbits import find_periodic_orbits, refine_orbit, orbit_linearization
 from dwo_env import OscillatorParams
 from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS, U_MAX
+from dwo_env.melnikov import critical_amplitude, melnikov_margin
+from dwo_env.policies import as_policy
 
+from .evaluate import evaluate
 from .lqr import periodic_lqr
 from .selection import MIN_SUCCESS, select_best, selection_key
+from .train import HYPERPARAMS_DIR
 
 __all__ = [
     "Controller",
@@ -141,7 +147,6 @@ class MelnikovCancellation(Controller):
 
     def __init__(self, params: OscillatorParams, u_max: float, margin: float = 0.0):
         super().__init__(u_max)
-        from dwo_env.melnikov import critical_amplitude
 
         if not (-1.0 < margin < 1.0):
             raise ValueError(f"margin={margin!r} is out of range: allowed -1 < margin < 1 "
@@ -211,8 +216,6 @@ class ResonantHarmonic(Controller):
         mu, because ``I1`` decays exponentially in frequency; subharmonics cannot lower every
         peak of the omega-periodic Melnikov function.
         """
-        from dwo_env.melnikov import melnikov_margin
-
         eps_max = 2.0 * params.mu if eps_max is None else eps_max
         m0 = abs(melnikov_margin(params))
         target = -margin * m0
@@ -337,7 +340,6 @@ class CoastingHold(Controller):
 
     def __init__(self, policy, params: OscillatorParams, u_max: float, H_hold: float = -0.01):
         super().__init__(u_max)
-        from dwo_env.policies import as_policy
 
         if not (math.isfinite(H_hold) and H_hold < 0):
             raise ValueError(f"H_hold={H_hold!r} is out of range: allowed H_hold < 0 (below the barrier)")
@@ -386,7 +388,6 @@ class OGY(Controller):
                  R: float = 100.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD,
                  saturate: str = "off"):
         super().__init__(u_max)
-        from analysis.periodic_orbits import orbit_linearization
 
         if orbit.params != params:
             raise ValueError("orbit was found for other parameters than params")
@@ -468,10 +469,6 @@ class OGY(Controller):
         starts (ties: the shorter median capture time), else the highest capture fraction (ties:
         the same costs). ``rows`` (with ``return_rows``) holds every candidate's metrics.
         """
-        from analysis.periodic_orbits import find_periodic_orbits
-
-        from .evaluate import evaluate
-
         kw = {"mu": params.mu, **dict(env_kwargs or {}), "u_max": u_max}
         cps = int(kw.get("control_steps_per_period", CONTROL_STEPS_PER_PERIOD))
         spp = cps * int(kw.get("substeps", SUBSTEPS))
@@ -491,7 +488,7 @@ class OGY(Controller):
 
         bar = None
         if progress:
-            from tqdm.auto import tqdm
+            from tqdm.auto import tqdm  # lazy: progress bars only
 
             bar = tqdm(total=len(orbits) + keep * len(radii) * len(Rs), desc="OGY tuning")
         screened = []
@@ -526,7 +523,6 @@ class OGYLock(Controller):
         if len({(o.m, o.orbit.phase, o.u_max) for o in locks}) != 1:
             raise ValueError("locks must share control_steps_per_period, section phase and u_max")
         super().__init__(locks[0].u_max)
-        from dwo_env.policies import as_policy
 
         self.policy = as_policy(policy)
         self.locks = locks
@@ -567,19 +563,15 @@ class OGYLock(Controller):
         [`TUNING_COSTS`][agents.controllers]): the smallest median effort among the radii that
         capture at least ``min_success`` of the starts (ties: shorter capture time), else the
         highest capture fraction (ties: the same costs)."""
-        from .evaluate import evaluate
-
         kw = {"mu": params.mu, **dict(env_kwargs or {}), "u_max": u_max}
         cps = int(kw.get("control_steps_per_period", CONTROL_STEPS_PER_PERIOD))
         if orbits is None:
-            from analysis.periodic_orbits import find_periodic_orbits
-
             orbits = find_periodic_orbits(params, max_period,
                                           steps_per_period=cps * int(kw.get("substeps", SUBSTEPS)))
         rows = []
         it = radii
         if progress:
-            from tqdm.auto import tqdm
+            from tqdm.auto import tqdm  # lazy: progress bars only
 
             it = tqdm(radii, desc="multi-orbit OGY tuning")
         for r in it:
@@ -617,7 +609,6 @@ class _DPController(Controller):
         super().__init__(u_max)
         if task not in ("jump", "suppress"):
             raise ValueError(f"task={task!r}: allowed 'jump' or 'suppress'")
-        from analysis.optimal_control import OrbitNeighbourhood, Well, hold_time
 
         self.params, self.task = params, task
         self.m = int(control_steps_per_period)
@@ -649,7 +640,6 @@ class _DPController(Controller):
     def force(self, obs):
         if self.lock is not None:
             return self.lock.force(obs)
-        from analysis.optimal_control import slice_of
 
         obs = np.asarray(obs, dtype=np.float64)
         x, v, target = obs[:, 0], obs[:, 1], obs[:, 4]
@@ -690,8 +680,6 @@ class MinimumTime(_DPController):
     `_DPController` for the composition; ``levels`` default -1, 0, +1 (bang-off-bang)."""
 
     def _solve(self, params, u_max, target, kw):
-        from analysis.optimal_control import min_time
-
         return min_time(params, u_max, target, **kw)
 
 
@@ -706,8 +694,6 @@ class MinimumEffort(_DPController):
         super().__init__(params, u_max, task, **kwargs)
 
     def _solve(self, params, u_max, target, kw):
-        from analysis.optimal_control import min_cost
-
         return min_cost(params, u_max, target, effort_weight=self.effort_weight, **kw)
 
     def describe(self):
@@ -721,8 +707,6 @@ def upo_locks(params: OscillatorParams, u_max: float, *, max_period: int = 2, ra
     """OGY locks on every unstable periodic orbit of period <= ``max_period`` (the stroboscopic
     map's, [`analysis.periodic_orbits.find_periodic_orbits`][analysis.periodic_orbits.find_periodic_orbits]), leading multiplier first
     (the least unstable orbits get priority where neighbourhoods overlap)."""
-    from analysis.periodic_orbits import find_periodic_orbits
-
     if orbits is None:
         orbits = find_periodic_orbits(params, max_period,
                                       steps_per_period=control_steps_per_period * substeps)
@@ -740,8 +724,6 @@ def lock_spec(locks: list[OGY]) -> list[dict]:
 
 def locks_from_spec(params: OscillatorParams, u_max: float, spec: list[dict]) -> list[OGY]:
     """Rebuild the locks of [`lock_spec`][agents.controllers.lock_spec] (each orbit re-converged by Newton from its point)."""
-    from analysis.periodic_orbits import refine_orbit
-
     out = []
     for s in spec:
         orbit = refine_orbit(params, s["point"], s["period"], phase=s["phase"],
@@ -760,11 +742,7 @@ def tuned_ogy(params: OscillatorParams, u_max: float, which: str = "single", *,
     Newton from the stored point (a ValueError if it does not converge: tune anew with
     [`OGY.tune`][agents.controllers.OGY.tune]) and ``all_upos`` finds the orbits at the given parameters.
     """
-    import yaml
-
-    from analysis.periodic_orbits import refine_orbit
-
-    from .train import HYPERPARAMS_DIR
+    import yaml  # lazy: an optional extra, needed only here
 
     cfg = yaml.safe_load((HYPERPARAMS_DIR / "ogy.yml").read_text())["DoubleWell-v0"]
     spp = control_steps_per_period * substeps

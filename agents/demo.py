@@ -22,12 +22,18 @@ import argparse
 import os
 import time
 
+from analysis._mpl import subplots
+from dwo_env import OscillatorParams, simulate
+
+from . import pretrained
+from .cli import build_policies
+from .controllers import OGYLock
+from .evaluate import evaluate, evaluation_kwargs, format_table
+from .plots import plot_comparison
+from .rollout import fast_policy
+
 
 def phase_portraits(out: str, periods: int = 1000):
-    from analysis._mpl import subplots
-
-    from dwo_env import OscillatorParams, simulate
-
     steps = 200
     fig, axes = subplots(1, 2, figsize=(11, 4.5))
     for ax, mu, color in zip(axes, (0.05, 0.24), ("C0", "C3")):
@@ -53,9 +59,6 @@ def phase_portraits(out: str, periods: int = 1000):
 def _fast(pol):
     """``pol`` with its SB3 network (if any) run by [`agents.rollout.numpy_policy`][agents.rollout]: an SB3
     model, or an OGY lock whose approach policy is one."""
-    from .controllers import OGYLock
-    from .rollout import fast_policy
-
     if isinstance(pol, OGYLock) and hasattr(getattr(pol.policy, "__wrapped__", None), "policy"):
         return OGYLock(fast_policy(pol.policy.__wrapped__), pol.locks)
     if hasattr(pol, "predict") and hasattr(pol, "policy"):
@@ -64,11 +67,6 @@ def _fast(pol):
 
 
 def agent_comparison(out: str, n: int = 32, periods: float = 500, seed: int = 1000):
-    from . import pretrained
-    from .cli import build_policies
-    from .evaluate import evaluate, evaluation_kwargs, format_table
-    from .plots import plot_comparison
-
     kw = evaluation_kwargs(pretrained.env_kwargs("suppress"))
     entries = build_policies(["pretrained", "pretrained:suppress_dr", "pretrained:suppress_noninvasive",
                               "zero", "cancellation", "pyragas", "ogy"],

@@ -21,14 +21,15 @@ from pathlib import Path
 
 from analysis.runner import connect, run_tasks
 
+from .evaluate import evaluate
+from .policy_names import build_policies
 from .train import load_run  # re-exported (its old home)
+from .train import train
 
 __all__ = ["train_many", "evaluate_many", "load_run"]
 
 
 def _train_one(config: dict) -> Path:
-    from .train import train
-
     cfg = dict(config)
     cfg.setdefault("progress_bar", False)
     return Path(train(**cfg))
@@ -85,8 +86,6 @@ def _resolve(job: dict):
         job.setdefault("name", name)
         return model, job
     if isinstance(spec, str):
-        from .policy_names import build_policies
-
         ((label, pol, pkw),) = build_policies([spec], task, kw)
         job["env_kwargs"] = {k: v for k, v in pkw.items() if k != "task"}
         job.setdefault("name", label)
@@ -95,8 +94,6 @@ def _resolve(job: dict):
 
 
 def _evaluate_one(job: dict):
-    from .evaluate import evaluate
-
     policy, kwargs = _resolve(job)
     return evaluate(policy, **kwargs)
 

@@ -36,10 +36,14 @@ row of metrics with 95% confidence intervals:
 from __future__ import annotations
 
 import math
+import textwrap
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from analysis.lyapunov import max_lyapunov_batch
+from analysis.zero_one import zero_one_test
 from dwo_env.policies import as_policy
 from dwo_env.settings import make_settings
 
@@ -284,9 +288,6 @@ def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, 
 
 def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, within_periods, lyapunov,
               progress, keep_traces):
-    from analysis.lyapunov import max_lyapunov_batch
-    from analysis.zero_one import zero_one_test
-
     kw = dict(env_kwargs or {})
     kw["task"] = task
     st = make_settings(**kw)
@@ -428,8 +429,6 @@ def column_legend(task: str) -> list[str]:
 
 
 def _wrap(text: str, width: int = 100, indent: str = "  ") -> list[str]:
-    import textwrap
-
     return textwrap.wrap(text, width, subsequent_indent=indent)
 
 
@@ -459,8 +458,6 @@ def format_table(results: list[EvalResult], *, legend: bool = True, header: bool
     point : dict, optional
         The evaluation's env arguments, for the header (default: the first row's).
     """
-    import warnings
-
     if not results:
         return ""
     task = results[0].task

@@ -41,6 +41,12 @@ from typing import Callable
 
 import numpy as np
 
+from analysis.optimal_control import slice_of
+from dwo_env.policies import as_policy
+from dwo_env.vector_env import make_sb3_vec_env, DoubleWellVectorEnv
+
+from .train import algo_class
+
 __all__ = ["dagger", "DAggerResult", "make_student", "fit_actor", "actor_output", "point_reflection",
            "agreement", "collect", "dp_costs"]
 
@@ -61,11 +67,7 @@ def make_student(algo: str, env_kwargs: dict, *, net_arch=(64, 64), seed: int = 
     The model is bound to a one-env SB3 vector env of the task (so ``model.learn`` can fine-tune
     it; `dwo_env.vector_env.make_sb3_vec_env`); ``model_kwargs`` reach the SB3 constructor.
     """
-    import torch
-
-    from dwo_env.vector_env import make_sb3_vec_env
-
-    from .train import algo_class
+    import torch  # lazy: an optional extra, needed only here
 
     if algo not in ("ppo", "sac"):
         raise ValueError(f"algo={algo!r}: allowed 'ppo' or 'sac'")
@@ -86,6 +88,7 @@ def actor_output(policy, obs_t):
     """``(m, kind)``: the differentiable deterministic action of an SB3 policy on the tensor
     ``obs_t`` before the env's clipping; ``kind`` "mean" (an unbounded Gaussian mean, PPO/A2C) or
     "squashed" (already in [-1, 1], SAC's ``tanh``)."""
+    # lazy: an optional extra, needed only here
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     if isinstance(policy, ActorCriticPolicy):
@@ -109,7 +112,7 @@ def _regret_rows(m, kind, levels, Q, scale):
     """Per-row cost-to-go regret of the action ``clip(m)``: ``Q(a) - min_j Q_j`` with ``Q(a)``
     the piecewise-linear interpolation of the levels' costs ``Q (n, L)`` (``levels`` ascending),
     over ``scale``; plus ``(|m| - 1)^2`` beyond the bounds (the env clips there)."""
-    import torch
+    import torch  # lazy: an optional extra, needed only here
 
     a = torch.clamp(m, -1.0, 1.0)[:, 0]
     j = torch.clamp(torch.searchsorted(levels, a.detach().contiguous()) - 1, 0, levels.numel() - 2)
@@ -152,7 +155,7 @@ def fit_actor(model, obs: np.ndarray, actions: np.ndarray, *, epochs: int = 10, 
     float
         The mean loss over the last epoch.
     """
-    import torch
+    import torch  # lazy: an optional extra, needed only here
 
     for name, val, low in (("epochs", epochs, 1), ("batch_size", batch_size, 1)):
         if not (isinstance(val, (int, np.integer)) and val >= low):
@@ -205,7 +208,7 @@ def fit_actor(model, obs: np.ndarray, actions: np.ndarray, *, epochs: int = 10, 
 
 def _loss_rows(m, kind, y, lo: float = -1.0, hi: float = 1.0):
     """Per-row squared errors of `_loss`."""
-    import torch
+    import torch  # lazy: an optional extra, needed only here
 
     err = m - y
     if kind == "mean":
@@ -219,8 +222,6 @@ def dp_costs(value):
     ([`analysis.optimal_control.ValueFunction.lookahead`][analysis.optimal_control.ValueFunction.lookahead], the controller of
     [`agents.controllers.MinimumTime`][agents.controllers.MinimumTime]/``MinimumEffort``'s ``value[0]`` for suppress) at the
     observed states, levels ascending, for the cost-to-go loss of `fit_actor`."""
-    from analysis.optimal_control import slice_of
-
     lv = np.asarray(value.control.levels, dtype=np.float64)
     order = np.argsort(lv)
     M = value.control.M
@@ -264,8 +265,6 @@ class DAggerResult:
 
 
 def _teacher_fn(teacher):
-    from dwo_env.policies import as_policy
-
     pol = as_policy(teacher)
     return lambda obs: np.clip(np.asarray(pol(np.asarray(obs, dtype=np.float32)),
                                           dtype=np.float64).reshape(len(obs)), -1.0, 1.0)
@@ -278,8 +277,6 @@ def collect(teacher, model, env_kwargs: dict, *, beta: float, n_envs: int, perio
     per env and step) driving ``n_envs`` envs for ``periods`` periods (env i seeded ``seed + i``;
     the mixture draws seeded ``seed``). ``reset_options``: the env's reset options (``x0``,
     ``v0``, ...), or a function of ``seed`` returning them (default: the env's start box)."""
-    from dwo_env.vector_env import DoubleWellVectorEnv
-
     if not 0.0 <= beta <= 1.0:
         raise ValueError(f"beta={beta!r}: allowed 0 <= beta <= 1")
     teach = _teacher_fn(teacher)
@@ -290,7 +287,7 @@ def collect(teacher, model, env_kwargs: dict, *, beta: float, n_envs: int, perio
     O, A, S = [], [], []
     it = range(venv.max_steps)
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: progress bars only
 
         it = tqdm(it, desc=f"rollout beta={beta:.2g}", unit="step", leave=False)
     for _ in it:
@@ -366,7 +363,7 @@ def dagger(teacher, model, env_kwargs: dict, *, iterations: int = 4, beta_decay:
     it = range(int(iterations))
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: progress bars only
 
         bar = tqdm(total=int(iterations), desc="DAgger", unit="iter")
     for i in it:

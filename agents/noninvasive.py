@@ -25,15 +25,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
 from dwo_env import OscillatorParams
+from dwo_env.vector_env import make_sb3_vec_env
 
+from . import pretrained
 from .controllers import (OGY, OGYLock, build_agent, lock_spec, locks_from_spec,  # noqa: F401
                           tuned_ogy, upo_locks)  # re-exported: they live with the controllers
+from .evaluate import evaluate, evaluation_kwargs, format_table
+from .threads import resolve_torch_threads
+from .train import load_hyperparams, make_model
 
 __all__ = ["upo_locks", "LockedApproach", "train_approach", "build_agent", "lock_spec", "locks_from_spec",
            "tuned_ogy"]
@@ -53,7 +59,7 @@ HISTORY = ("Six PPO runs over the locks' radius (0.1, 0.05, 0.03, 0.02 twice, 0.
 
 
 def _wrapper_class():
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+    from stable_baselines3.common.vec_env import VecEnvWrapper  # lazy: an optional extra, needed only here
 
     class _LockedApproach(VecEnvWrapper):
         """SB3 VecEnv wrapper: the locks act near their orbits; the approach reward."""
@@ -109,14 +115,9 @@ def train_approach(*, timesteps: int = 1_000_000, seed: int = 0, out: str = "run
     """Train the approach policy (PPO, the suppress hyperparameters of ``agents/hyperparams/ppo.yml``
     except ``log_std_init`` and ``gamma``) in [`LockedApproach`][agents.noninvasive.LockedApproach]; returns the run folder
     (``model.zip``, ``config.json`` with the locks' spec)."""
-    import torch
-    from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    from dwo_env.vector_env import make_sb3_vec_env
-
-    from .threads import resolve_torch_threads
-    from .train import load_hyperparams, make_model
+    import torch  # lazy: an optional extra, needed only here
+    from stable_baselines3.common.logger import configure  # lazy: an optional extra, needed only here
+    from stable_baselines3.common.vec_env import VecMonitor  # lazy: an optional extra, needed only here
 
     k = resolve_torch_threads()  # the kit's rule (agents.threads): 1 unless told otherwise
     if k is not None:
@@ -153,12 +154,7 @@ def package(run: str | Path, name: str = "suppress_noninvasive", *, n: int = 32,
     ``seed``; the closed-loop Lyapunov diagnostic included) and the card ``{name}.json`` (kind
     ``"ogy_lock"``: the locks' spec, the reward, the hyperparameters) through
     [`agents.pretrained.write_card`][agents.pretrained.write_card] (checksums and spaces)."""
-    import shutil
-
-    from stable_baselines3 import PPO
-
-    from . import pretrained
-    from .evaluate import evaluate, evaluation_kwargs, format_table
+    from stable_baselines3 import PPO  # lazy: an optional extra, needed only here
 
     run = Path(run)
     cfg = json.loads((run / "config.json").read_text())

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
+
+from analysis._mpl import subplots
+from dwo_env.dynamics import modes, rk4_step
+from dwo_env.settings import make_settings
 
 __all__ = ["plot_comparison", "fine_trajectory"]
 
@@ -25,8 +31,6 @@ def fine_trajectory(t, x, v, u, settings, lo: int = 0, hi: int | None = None):
     t, x, v : ndarray
         ``(hi - lo) * substeps + 1`` samples from row ``lo`` to row ``hi``.
     """
-    from dwo_env.dynamics import modes, rk4_step
-
     hi = len(t) - 1 if hi is None else hi
     P = settings.params.as_array()
     pm, qm = modes(P)
@@ -54,9 +58,6 @@ def plot_comparison(results, path, periods_shown: float = 30.0):
     that start marked when it falls inside. The figure's title gives the task, the physical
     parameters and the start. Curves are drawn at the env's RK4 step ([`fine_trajectory`][agents.plots.fine_trajectory]).
     """
-    from analysis._mpl import subplots
-    from dwo_env.settings import make_settings
-
     n = len(results)
     fig, axes = subplots(3, n, figsize=(3.8 * n, 9.0), squeeze=False)
     titles = []
@@ -109,7 +110,6 @@ def plot_comparison(results, path, periods_shown: float = 30.0):
         diff = {k: v for k, v in vals.items() if v != first[k]}
         if diff:
             notes.append(f"{name}: " + ", ".join(f"{k} = {v:g}" for k, v in diff.items()))
-    import textwrap
 
     title = (f"{results[0].task}: {head}; start x0 = {first['x0']:.4f}, v0 = {first['v0']:.4f} "
              f"(env 0 of seed {first['seed']})")

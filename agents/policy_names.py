@@ -24,7 +24,7 @@ POLICY_NAMES = ("pretrained", "pretrained:NAME", "run:DIR", "runs:GLOB", "zero",
 
 
 def _tuned_pyragas() -> tuple[float, float]:
-    from . import pretrained
+    from . import pretrained  # lazy: keeps the CLI's start fast
 
     try:
         g = pretrained.card("suppress").get("baselines", {}).get("pyragas", {})
@@ -41,10 +41,10 @@ def build_policies(names, task, env_kwargs, run_overrides=None):
     updated by ``run_overrides``, default ``env_kwargs``); a jump name with ``+coast`` appended is wrapped
     in [`CoastingHold`][agents.controllers.CoastingHold]. ``pyragas`` uses the gains tuned for the shipped
     suppress agent's card (``agents.tuning``), falling back to K = 0.05, Kv = 0.1."""
-    from dwo_env.settings import make_settings
+    from dwo_env.settings import make_settings  # lazy: keeps the CLI's start fast
 
-    from . import controllers as C
-    from .evaluate import evaluation_kwargs
+    from . import controllers as C  # lazy: keeps the CLI's start fast
+    from .evaluate import evaluation_kwargs  # lazy: keeps the CLI's start fast
 
     st = make_settings(task=task, **env_kwargs)
     P, u_max = st.params, st.u_max
@@ -58,7 +58,7 @@ def build_policies(names, task, env_kwargs, run_overrides=None):
                 out.append((f"{label} + coasting hold", C.CoastingHold(pol, st_kw.params, st_kw.u_max), kw))
             continue
         if name == "pretrained" or name.startswith("pretrained:"):
-            from . import pretrained
+            from . import pretrained  # lazy: keeps the CLI's start fast
 
             # a shipped agent (the task's, or a named one such as suppress_dr) on the unshaped
             # task at the requested point
@@ -70,7 +70,7 @@ def build_policies(names, task, env_kwargs, run_overrides=None):
             kw = evaluation_kwargs(pretrained.env_kwargs(which), **env_kwargs)
             out.append((f"agent ({label})", pretrained.load(which), kw))
         elif name.startswith("run:"):
-            from .train import load_run
+            from .train import load_run  # lazy: keeps the CLI's start fast
 
             if not (Path(name[4:]) / "config.yml").exists():
                 raise UsageError(f"{name!r}: {name[4:]!r} is not a run folder of dwo train (no config.yml)")
@@ -94,7 +94,7 @@ def build_policies(names, task, env_kwargs, run_overrides=None):
             out.append(("energy pump (coast)", C.EnergyPump(P, u_max, hold="coast"), env_kwargs))
         elif name in ("ogy", "ogy-all"):
             # the tuned OGY of agents/hyperparams/ogy.yml: one orbit, or every UPO of period <= 2
-            from .controllers import tuned_ogy
+            from .controllers import tuned_ogy  # lazy: keeps the CLI's start fast
 
             if task != "suppress":
                 raise UsageError(f"{name!r} is a suppress controller")

@@ -4,6 +4,7 @@ and a numpy forward of SB3 MLP policies for fast deterministic evaluation ([`num
 from __future__ import annotations
 
 import numpy as np
+from gymnasium import spaces
 
 from dwo_env.policies import as_policy
 from dwo_env.vector_env import DoubleWellVectorEnv
@@ -44,7 +45,7 @@ def rollout(policy, env_kwargs: dict, *, n_envs: int = 32, periods: float = 500,
     terminated = np.zeros(n_envs, bool)
     it = range(n_steps)
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: progress bars only
 
         it = tqdm(it, desc="rollout", unit="step")
     for k in it:
@@ -68,7 +69,7 @@ def rollout(policy, env_kwargs: dict, *, n_envs: int = 32, periods: float = 500,
 def _numpy_layers(modules) -> list:
     """``modules`` (torch layers applied in order) as ``[(kind, params)]`` for [`numpy_policy`][agents.rollout];
     ValueError naming the first layer it cannot run."""
-    from torch import nn
+    from torch import nn  # lazy: an optional extra, needed only here
 
     out = []
     for mod in modules:
@@ -93,7 +94,9 @@ def _numpy_layers(modules) -> list:
 def _actor_layers(policy) -> tuple[list, bool]:
     """The deterministic actor of an SB3 policy as numpy layers, and whether its action is
     squashed (tanh, then ``unscale_action``) rather than clipped to the box."""
+    # lazy: an optional extra, needed only here
     from stable_baselines3.common.policies import ActorCriticPolicy
+    # lazy: an optional extra, needed only here
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
     if isinstance(policy, ActorCriticPolicy):  # PPO, A2C
@@ -127,8 +130,6 @@ def numpy_policy(model):
     Raises ValueError for anything else (image or dict observations, other layers, SAC with
     gSDE); [`fast_policy`][agents.rollout] falls back to ``predict`` then.
     """
-    from gymnasium import spaces
-
     policy = getattr(model, "policy", model)
     space, obs_space = policy.action_space, policy.observation_space
     if not (isinstance(space, spaces.Box) and isinstance(obs_space, spaces.Box) and len(obs_space.shape) == 1):

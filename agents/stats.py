@@ -30,6 +30,7 @@ can be re-aggregated without re-running any evaluation.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -57,7 +58,7 @@ def t_interval(a, confidence: float = 0.95) -> tuple[float, float, float]:
         or all of them are equal (no spread: no interval can be estimated), and all three are NaN
         for no finite sample.
     """
-    from scipy.stats import t as student_t
+    from scipy.stats import t as student_t  # lazy: scipy loads on first use
 
     _check_confidence(confidence)
     a = np.asarray(a, dtype=float).ravel()
@@ -86,7 +87,7 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float, float]:
     """``(k / n, lo, hi)``: a binomial proportion with its Wilson score interval
     ([`wilson_interval`][agents.stats.wilson_interval] at the normal quantile of ``confidence``)."""
-    from scipy.stats import norm
+    from scipy.stats import norm  # lazy: scipy loads on first use
 
     _check_confidence(confidence)
     if n < 0 or not 0 <= k <= max(n, 0):
@@ -98,7 +99,7 @@ def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float, floa
 def iqm(x, axis=None):
     """Interquartile mean: the mean of the middle 50% of ``x`` (25% trimmed from each end),
     along ``axis`` (None: over all entries)."""
-    from scipy.stats import trim_mean
+    from scipy.stats import trim_mean  # lazy: scipy loads on first use
 
     return trim_mean(np.asarray(x, dtype=float), 0.25, axis=axis)
 
@@ -219,8 +220,6 @@ def format_aggregate(agg: dict, label: str = "", metrics=None) -> str:
 def save_scores(path, scores: dict, runs=None, **meta) -> Path:
     """Write per-run, per-start ``scores`` (``{metric: (runs, strata)}``), the run names and
     ``meta`` (evaluation settings, JSON-able) to one ``.npz``."""
-    import json
-
     path = Path(path)
     arrays = {f"score/{k}": np.asarray(v, dtype=float) for k, v in scores.items()}
     np.savez(path, **arrays, runs=np.asarray(list(runs or []), dtype=str),
@@ -230,8 +229,6 @@ def save_scores(path, scores: dict, runs=None, **meta) -> Path:
 
 def load_scores(path) -> tuple[dict, list, dict]:
     """``(scores, runs, meta)`` from [`save_scores`][agents.stats.save_scores]'s file."""
-    import json
-
     with np.load(path, allow_pickle=False) as z:
         scores = {k[len("score/"):]: z[k] for k in z.files if k.startswith("score/")}
         return scores, [str(r) for r in z["runs"]], json.loads(str(z["meta"]))

@@ -16,6 +16,7 @@ reproducible from its config and seed (same machine and versions; single-threade
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -23,7 +24,16 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium
+import numba
 import numpy as np
+
+import dwo_env
+from dwo_env.vector_env import make_sb3_vec_env
+
+from .evaluate import EVAL_SEED, evaluate, evaluation_kwargs
+from .rollout import fast_policy
+from .threads import torch_threads as _threads
 
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 ALGOS = ("ppo", "sac", "td3")
@@ -37,7 +47,7 @@ def algo_class(algo: str):
     """The stable-baselines3 class of ``algo`` ("ppo", "sac" or "td3")."""
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r}: allowed {ALGOS}")
-    import stable_baselines3 as sb3
+    import stable_baselines3 as sb3  # lazy: an optional extra, needed only here
 
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
@@ -54,7 +64,7 @@ def _hp_key(task: str) -> str:
 
 def load_hyperparams(algo: str, task: str, path: str | os.PathLike | None = None) -> dict:
     """The hyperparameter dict for ``algo`` and ``task`` (a copy; ``env_kwargs`` included)."""
-    import yaml
+    import yaml  # lazy: an optional extra, needed only here
 
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r}: allowed {ALGOS}")
@@ -120,12 +130,8 @@ def make_model(algo: str, hp: dict, venv, seed: int, tensorboard_log: str | None
 
 
 def _versions() -> dict:
-    import gymnasium
-    import numba
-    import stable_baselines3
-    import torch
-
-    import dwo_env
+    import stable_baselines3  # lazy: an optional extra, needed only here
+    import torch  # lazy: an optional extra, needed only here
 
     return {"python": sys.version.split()[0], "numpy": np.__version__, "numba": numba.__version__,
             "gymnasium": gymnasium.__version__, "stable_baselines3": stable_baselines3.__version__,
@@ -163,10 +169,7 @@ def make_eval_callback(run, task: str, env_kwargs: dict, eval_freq: int, *, n: i
     n, periods, transient, seed, lyapunov
         [`agents.evaluate.evaluate`][agents.evaluate.evaluate]'s arguments (seed: [`agents.evaluate.EVAL_SEED`][agents.evaluate]).
     """
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from .evaluate import EVAL_SEED, evaluate, evaluation_kwargs
-    from .rollout import fast_policy
+    from stable_baselines3.common.callbacks import BaseCallback  # lazy: an optional extra, needed only here
 
     if int(eval_freq) <= 0:
         raise ValueError(f"eval_freq={eval_freq}: allowed > 0")
@@ -223,7 +226,7 @@ def make_checkpoint_callback(run, checkpoint_freq: int):
     """An SB3 callback saving ``checkpoints/model_{steps}_steps.zip`` every ``checkpoint_freq``
     environment steps and at the end of training (off-policy algorithms: also the replay buffer,
     ``checkpoints/replay_buffer.pkl``, the latest only), for [`train`][agents.train.train]'s ``resume``."""
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import BaseCallback  # lazy: an optional extra, needed only here
 
     if int(checkpoint_freq) <= 0:
         raise ValueError(f"checkpoint_freq={checkpoint_freq}: allowed > 0")
@@ -266,6 +269,7 @@ def latest_checkpoint(run) -> tuple[Path, int] | None:
 
 
 def _make_logger(run: Path, tensorboard: bool):
+    # lazy: an optional extra, needed only here
     from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 
     formats = [CSVOutputFormat(str(run / "progress.csv"))]
@@ -331,8 +335,6 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
     """
     import torch  # noqa: F401  (loaded before the thread count is set)
 
-    from .threads import torch_threads as _threads
-
     with _threads(torch_threads):
         return _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tensorboard,
                       progress_bar, command, callback, init_model, config, eval_freq, eval_n,
@@ -343,10 +345,8 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
            command, callback, init_model, config, eval_freq, eval_n, eval_periods, eval_transient,
            checkpoint_freq, resume) -> Path:
     """[`train`][agents.train.train]'s body, under its torch thread count."""
-    import yaml
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    from dwo_env.vector_env import make_sb3_vec_env
+    import yaml  # lazy: an optional extra, needed only here
+    from stable_baselines3.common.vec_env import VecMonitor  # lazy: an optional extra, needed only here
 
     start = None
     if resume is not None:
@@ -444,7 +444,8 @@ def widen_inputs(src_policy, dst_policy) -> None:
     agent from a single-point one). Every other tensor must have the same shape. Only for PPO's
     actor-critic policies, whose first layers read the observation alone (SAC and TD3 critics
     read (observation, action), so the new columns would not be the last ones)."""
-    import torch
+    import torch  # lazy: an optional extra, needed only here
+    # lazy: an optional extra, needed only here
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     for pol in (src_policy, dst_policy):
@@ -471,8 +472,6 @@ def widen_inputs(src_policy, dst_policy) -> None:
 def learning_curve(run: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """``(timesteps, mean episode reward)`` from a run's ``progress.csv`` (a resumed run's
     earlier parts ``progress.part{k}.csv`` first)."""
-    import csv
-
     run = Path(run)
     parts = sorted(run.glob("progress.part*.csv"), key=lambda p: int(p.name[len("progress.part"):-4]))
     ts, rew = [], []
@@ -509,7 +508,7 @@ def parse_seeds(spec) -> list[int]:
 
 def load_run(run) -> tuple:
     """``(model, env_kwargs, name)`` of a run folder written by [`agents.train.train`][agents.train.train]."""
-    import yaml
+    import yaml  # lazy: an optional extra, needed only here
 
     run = Path(run)
     cfg = yaml.safe_load((run / "config.yml").read_text())

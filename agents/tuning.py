@@ -19,6 +19,7 @@ import itertools
 import numpy as np
 
 from dwo_env.defaults import U_MAX
+from dwo_env.settings import make_settings
 
 from . import controllers as C
 from .evaluate import evaluate
@@ -45,7 +46,7 @@ def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.035, 0.05, 0.075, 0.1, 0
     grid = list(itertools.product(Ks, Kvs))
     it = grid
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: progress bars only
 
         it = tqdm(grid, desc="Pyragas gain sweep")
     for K, Kv in it:
@@ -58,8 +59,6 @@ def tune_delayed_feedback(env_kwargs: dict, Ks=(0.02, 0.035, 0.05, 0.075, 0.1, 0
 def tune_cancellation_margin(env_kwargs: dict, margins=(-0.3, -0.2, -0.1, 0.0, 0.1), *, n: int = 32,
                              periods: float = 500, seed: int = 0, min_success: float = MIN_SUCCESS):
     """Sweep the margin of the cancellation controller (negative: partial cancellation)."""
-    from dwo_env.settings import make_settings
-
     st = make_settings(task="suppress", **env_kwargs)
     rows = []
     for m in margins:

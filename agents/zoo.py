@@ -30,7 +30,7 @@ def eval_env_from_yaml() -> None:
         The installed rl-zoo3 does not have the attributes this relies on
         (``ExperimentManager._preprocess_hyperparams``, ``_eval_env_kwargs_args``).
     """
-    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.exp_manager import ExperimentManager  # lazy: an optional extra, needed only here
 
     original = getattr(ExperimentManager, "_preprocess_hyperparams", None)
     if original is None:
@@ -60,7 +60,7 @@ def main(argv=None) -> None:
     if "--gym-packages" not in argv:
         argv += ["--gym-packages", "dwo_env"]
     eval_env_from_yaml()
-    from rl_zoo3.train import train
+    from rl_zoo3.train import train  # lazy: an optional extra, needed only here
 
     old = sys.argv
     sys.argv = ["rl_zoo3.train", *argv]

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from dwo_env import validation
-from dwo_env.params import OscillatorParams
+from dwo_env.params import OscillatorParams, check_stability as _check
 
 #: Default direction (both components) of the initial perturbation and of a collapsed companion's
 #: restart: (1, 1)/sqrt(2).
@@ -98,8 +98,6 @@ def check_stability(params: OscillatorParams, spp: int, x0=0.45, v0=0.1, *, u_ma
     of ``spp`` RK4 steps per period from the initial states ``x0, v0`` (arrays or scalars), the
     largest force ``mu + u_max`` (``u_max`` of the closed loop; 0 open loop) and at most
     [`MAX_STEPS_PER_PERIOD`][analysis.periodic_orbits.MAX_STEPS_PER_PERIOD] steps per period."""
-    from dwo_env.params import check_stability as _check
-
     xa = np.abs(np.atleast_1d(np.asarray(x0, dtype=np.float64))).ravel()
     va = np.abs(np.atleast_1d(np.asarray(v0, dtype=np.float64))).ravel()
     if xa.size and va.size:

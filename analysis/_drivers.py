@@ -170,7 +170,7 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     (``terminate = 0``) holds ``u = u_max*clip(a, -1, 1)`` over the
     ``spp/control_steps_per_period`` RK4 steps of the interval, recording sections,
     trajectory and renormalisations ([`dwo_env.probe`][dwo_env.probe]). ``control`` is a
-    [`analysis.policies.ControlSettings`][analysis.policies.ControlSettings].
+    [`analysis.control.ControlSettings`][analysis.control.ControlSettings].
     """
     from dwo_env import core
     from dwo_env.probe import new_probe

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 def subplots(*args, figsize=None, dpi=None, **kwargs):
     """``(fig, axes)`` as ``plt.subplots`` but on a pyplot-free Agg-backed Figure."""
+    # lazy: plotting only (no matplotlib at import)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # lazy: plotting only (no matplotlib at import)
 
     fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)

@@ -26,6 +26,7 @@ from dwo_env.params import FIELDS, OscillatorParams, check_params
 from ._checks import (check_d0, check_samples, check_schedule, check_stability, check_states,
                       section_offset)
 from ._drivers import run_open, warn_non_finite
+from ._mpl import axes
 from ._results import lane_params
 from .lyapunov import warn_collapsed
 
@@ -90,8 +91,6 @@ class BifurcationDiagram:
         -------
         matplotlib.axes.Axes
         """
-        from ._mpl import axes
-
         ax = axes(ax)
         m, x = self.points(last)
         style = {"marker": ",", "linestyle": "none", "color": "k", "alpha": 0.6, **kwargs}

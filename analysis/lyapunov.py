@@ -71,7 +71,7 @@ from ._checks import (check_d0, check_float, check_samples, check_schedule, chec
 from ._drivers import run_closed, run_open, warn_non_finite
 from ._results import lane_params, n_logs
 from ._tangent import tangent_run
-from .policies import ControlSettings
+from .control import ControlSettings
 
 __all__ = [
     "max_lyapunov",

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from dwo_env.melnikov import critical_amplitude
+
 from .map_store import params_of
 
 __all__ = ["plot_map"]
@@ -25,8 +27,8 @@ def plot_map(ds, measure: str, ax=None, *, melnikov: bool = True, cmap=None, vmi
     ``melnikov_ratio = 1`` when that measure is in ``ds``. lambda_1 uses a diverging map centred
     at 0.
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import TwoSlopeNorm
+    import matplotlib.pyplot as plt  # lazy: plotting only (no matplotlib at import)
+    from matplotlib.colors import TwoSlopeNorm  # lazy: plotting only (no matplotlib at import)
 
     if measure not in ds.data_vars or measure == "done":
         raise ValueError(f"measure {measure!r} is not in the dataset: allowed "
@@ -96,8 +98,6 @@ def plot_map(ds, measure: str, ax=None, *, melnikov: bool = True, cmap=None, vmi
 
 
 def _mu_c_curve(ds, omega):
-    from dwo_env.melnikov import critical_amplitude
-
     try:
         return critical_amplitude(params_of(ds), omega=omega)
     except ValueError:

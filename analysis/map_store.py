@@ -52,9 +52,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import warnings
 
 import numpy as np
+
+from dwo_env.params import FIELDS, OscillatorParams
 
 __all__ = ["BlockGrid", "MapStore", "StoreDamageError", "load_map", "params_of", "build_dataset",
            "dataset_attrs", "cf_labelled", "MEASURES", "STORE_VERSION", "COORD_ATTRS", "MEASURE_ATTRS"]
@@ -190,7 +193,7 @@ def _members(fp: dict) -> dict:
 
 def _create_member(g, fp: dict, name: str) -> None:
     """Create the array ``name`` of the layout (empty; a coordinate with its values) in group ``g``."""
-    from zarr.codecs import Crc32cCodec, ZstdCodec
+    from zarr.codecs import Crc32cCodec, ZstdCodec  # lazy: an optional extra, needed only here
 
     grid = grid_of(fp)
     dims = tuple(fp["dims"])
@@ -225,7 +228,7 @@ def _create_member(g, fp: dict, name: str) -> None:
 
 
 def _consolidate(path: str) -> None:
-    import zarr
+    import zarr  # lazy: an optional extra, needed only here
 
     with warnings.catch_warnings():   # "consolidated metadata is not part of the v3 spec (yet)"
         warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
@@ -240,8 +243,6 @@ def canon(obj) -> str:
 # =========================================================================== the Dataset
 def dataset_attrs(fp: dict, n_blocks_done: int, backend: str | None) -> dict:
     """The netCDF-safe attributes (str, int, float) of a map's Dataset and of its store."""
-    from dwo_env.params import FIELDS
-
     dims = tuple(fp["dims"])
     grid = grid_of(fp)
     fixed = [f for f in FIELDS if f not in dims and not (f == "gamma" and fp["gamma_equals_q"]
@@ -305,7 +306,7 @@ def build_dataset(fp: dict, data: dict, done_blocks: np.ndarray, backend: str | 
 
     Values of blocks not done are NaN; ``done`` is uint8 (netCDF-safe).
     """
-    import xarray as xr
+    import xarray as xr  # lazy: an optional extra, needed only here
 
     dims = tuple(fp["dims"])
     grid = grid_of(fp)
@@ -338,8 +339,8 @@ class MapStore:
     @classmethod
     def create(cls, path, fp: dict, backend: str | None = None) -> "MapStore":
         """A new store for the map ``fp`` (an existing one at ``path`` is replaced)."""
-        import zarr
-        from zarr.codecs import Crc32cCodec, ZstdCodec
+        import zarr  # lazy: an optional extra, needed only here
+        from zarr.codecs import Crc32cCodec, ZstdCodec  # lazy: an optional extra, needed only here
 
         path = os.fspath(path)
         g = zarr.open_group(store=path, mode="w", zarr_format=3)
@@ -353,7 +354,7 @@ class MapStore:
     def layout_damage(self) -> dict:
         """``{member: why}`` for the arrays of the layout that are missing or unreadable (read
         from their own metadata on disk, not from the consolidated copy)."""
-        import zarr
+        import zarr  # lazy: an optional extra, needed only here
 
         bad = {}
         group_meta = os.path.join(self.path, "integrity", "zarr.json")
@@ -381,9 +382,7 @@ class MapStore:
     def repair_layout(self, bad: dict) -> None:
         """Recreate the members ``bad`` (from [`layout_damage`][analysis.map_store.MapStore.layout_damage]) empty, re-consolidate the
         metadata and reopen the group (their blocks then fail verification: recomputed)."""
-        import shutil
-
-        import zarr
+        import zarr  # lazy: an optional extra, needed only here
 
         if not bad:
             return
@@ -404,7 +403,7 @@ class MapStore:
     def open(cls, path, mode: str = "r") -> "MapStore":
         """An existing store (``mode`` "r" or "r+"); refuses what is not a chaos_map store
         (``ValueError``) and a store whose root metadata does not read ([`StoreDamageError`][analysis.map_store.StoreDamageError])."""
-        import zarr
+        import zarr  # lazy: an optional extra, needed only here
 
         path = os.fspath(path)
         if not os.path.isdir(path):
@@ -454,7 +453,7 @@ class MapStore:
 
     def _done_writer(self):
         """The ``done`` array opened so that a chunk of zeros is written (not elided as empty)."""
-        import zarr
+        import zarr  # lazy: an optional extra, needed only here
 
         if getattr(self, "_done", None) is None:
             with zarr.config.set({"array.write_empty_chunks": True}):
@@ -604,6 +603,4 @@ def load_map(store, *, damaged: str = "raise"):
 
 def params_of(ds):
     """The fixed OscillatorParams of a chaos_map Dataset (its ``params_<field>`` attrs)."""
-    from dwo_env.params import FIELDS, OscillatorParams
-
     return OscillatorParams(**{f: float(ds.attrs[f"params_{f}"]) for f in FIELDS})

@@ -52,6 +52,10 @@ from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS
 from dwo_env.params import OscillatorParams, check_params, check_stability
 from dwo_env.validation import check_int, check_positive
 
+from ._lower_bound import graph_lower_bound
+from ._mpl import axes
+from .periodic_orbits import orbit_linearization
+
 __all__ = [
     "StateGrid",
     "default_grid",
@@ -236,8 +240,6 @@ class OrbitNeighbourhood:
         """``(M, branches, 2)``: every branch's state at the start of each slice (``inf`` where
         ``section_only`` excludes it)."""
         if M not in self._refs:
-            from .periodic_orbits import orbit_linearization
-
             out = []
             for o in self.orbits:
                 if o.phase != 0.0:
@@ -637,8 +639,6 @@ class ValueFunction:
         """The value function at ``phase`` over the grid, with the separatrix (H = 0) and the
         target drawn; minimum time in forcing periods (``min_time``), cost (``min_cost``).
         Returns the matplotlib Figure."""
-        from ._mpl import axes
-
         k = int(slice_of(phase, self.control.M))
         ax = axes(ax, figsize=(6.4, 5.0))
         fig = ax.figure
@@ -936,8 +936,6 @@ class LowerBound:
 
     def plot(self, phase: float = 0.0, ax=None):
         """The graph bound at ``phase`` over the domain (forcing periods); returns the Figure."""
-        from ._mpl import axes
-
         t = self.table
         k = int(slice_of(phase, t.control_steps_per_period))
         ax = axes(ax, figsize=(6.4, 5.0))
@@ -981,8 +979,6 @@ def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, do
         See `analysis._lower_bound.graph_lower_bound` (``control_margin="lipschitz"``: the
         plain Lipschitz margin, looser).
     """
-    from ._lower_bound import graph_lower_bound
-
     target = _check_target(target)
     cg = _control_grid(params, u_max, (-1.0, 1.0), control_steps_per_period, substeps)
     hp = check_positive("horizon_periods", horizon_periods, high=1e4)

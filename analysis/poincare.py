@@ -24,8 +24,9 @@ from dwo_env.policies import as_policy
 from ._checks import (check_int, check_params, check_samples, check_schedule, check_stability,
                       check_states, section_offset)
 from ._drivers import run_closed, run_open, warn_non_finite
+from ._mpl import axes
 from ._results import lane_params
-from .policies import ControlSettings
+from .control import ControlSettings
 
 __all__ = ["poincare_section", "orbit", "Orbit", "PoincareSection"]
 
@@ -52,8 +53,6 @@ class PoincareSection(NamedTuple):
         -------
         matplotlib.axes.Axes
         """
-        from ._mpl import axes
-
         ax = axes(ax, figsize=(5.5, 4.5))
         style = {"marker": ".", "markersize": 1.5, "linestyle": "none", "color": "k", **kwargs}
         ax.plot(np.ravel(self.x), np.ravel(self.v), **style)
@@ -148,8 +147,6 @@ class Orbit:
         -------
         matplotlib.axes.Axes
         """
-        from ._mpl import axes
-
         ax = axes(ax, figsize=(5.5, 4.5))
         ax.plot(self.x, self.v, **{"color": "0.4", "lw": 0.5, **kwargs})
         ax.set_xlabel("x")

@@ -22,7 +22,7 @@ def connect(client):
     if client is None:
         return None, False
     if isinstance(client, (str, os.PathLike)):
-        from distributed import Client
+        from distributed import Client  # lazy: an optional extra, needed only here
 
         return Client(str(client)), True
     if not hasattr(client, "submit"):
@@ -53,7 +53,7 @@ def run_tasks(fn, tasks, client=None, *, on_result=None, name: str = "task", ret
         for i, args in enumerate(tasks):
             take(i, fn(*args))
         return results
-    from distributed import as_completed
+    from distributed import as_completed  # lazy: an optional extra, needed only here
 
     token = uuid.uuid4().hex[:12]
     futures = {}

@@ -104,18 +104,24 @@ import warnings
 from collections.abc import Mapping
 
 import numpy as np
+from numba import get_num_threads
 
+import dwo_env
 from dwo_env.defaults import STEPS_PER_PERIOD
 from dwo_env.dynamics import power_mode
+from dwo_env.melnikov import critical_amplitude
 from dwo_env.params import FIELDS, OscillatorParams
+from dwo_env.policies import zero_policy, as_policy
 
 from ._checks import (MAX_SAMPLES, check_d0, check_float, check_int, check_params, check_samples,
                       check_schedule, check_stability)
 from ._drivers import run_closed, run_open
 from ._results import LaneParams
+from .lyapunov import DEFAULT_D0_CLOSED, DEFAULT_D0_OPEN
 from .map_plot import plot_map
 from .map_store import (MEASURES, STORE_VERSION, BlockGrid, MapStore, StoreDamageError, build_dataset,
                         canon, load_map, params_of)
+from .control import ControlSettings
 from .runner import connect, run_tasks
 from .zero_one import zero_one_batch
 
@@ -174,8 +180,6 @@ def policy_identity(policy, key: str | None = None) -> dict | None:
         [`dwo_env.policies.zero_policy`][dwo_env.policies.zero_policy], ``"key"`` for a user key. None for any other
         callable (two lambdas, or two closures of one factory, are indistinguishable by name).
     """
-    from dwo_env.policies import zero_policy
-
     name = _qualname(policy)
     if key is not None:
         if not isinstance(key, str) or not key:
@@ -225,7 +229,7 @@ class MapSpec:
     zo_seed: int | None
     zo_tol: float
     policy: object = None
-    control: object = None        # analysis.policies.ControlSettings (closed loop)
+    control: object = None        # analysis.control.ControlSettings (closed loop)
     policy_id: object = None      # policy_identity(policy, policy_key): dict or None
 
     @property
@@ -269,15 +273,13 @@ class MapSpec:
 
     def fingerprint(self) -> dict:
         """JSON-able settings that define the map (stored, compared on resume)."""
-        from dwo_env import __version__
-
         pol = None
         if self.policy is not None:
             pol = self.policy_id if self.policy_id is not None else {
                 "kind": "unkeyed", "name": _qualname(self.policy)}
         return {
             "version": STORE_VERSION,
-            "dwo_env_version": __version__,
+            "dwo_env_version": dwo_env.__version__,  # read at call time
             "params": {f: getattr(self.params, f) for f in FIELDS},
             "dims": list(self.dims),
             "values": {d: [float(x) for x in v] for d, v in zip(self.dims, self.values)},
@@ -306,8 +308,6 @@ class _Lanes(LaneParams):
 # =========================================================================== one block
 def melnikov_ratio_of(cols: dict) -> np.ndarray:
     """``mu/mu_c`` for per-point field columns (see the module docstring for NaN/inf)."""
-    from dwo_env.melnikov import critical_amplitude
-
     n = cols["mu"].size
     muc = np.full(n, np.nan)
     key = np.stack([cols[f] for f in ("alpha", "p", "q", "delta", "gamma")], axis=1)
@@ -380,8 +380,6 @@ def compute_block(spec: MapSpec, b: int, parallel: bool = False) -> dict:
 
 def _closed_block(spec: MapSpec, lo: int, hi: int, lyap: bool, strobe: bool):
     """Closed loop: one run of the closed-loop driver per point (it takes one params set)."""
-    from dwo_env.policies import as_policy
-
     pol = as_policy(spec.policy)
     cols = spec.columns(lo, hi)
     n = hi - lo
@@ -468,7 +466,6 @@ def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, st
     v0 = check_float("v0", v0)
     n_points = int(np.prod([v.size for v in values]))
     check_samples(n_points, "the map", "axes (" + " x ".join(str(v.size) for v in values) + " points)")
-    from .lyapunov import DEFAULT_D0_CLOSED, DEFAULT_D0_OPEN
 
     d0 = check_d0(d0, DEFAULT_D0_CLOSED if closed else DEFAULT_D0_OPEN)
     bs = check_int("block_size", DEFAULT_BLOCK_SIZE if block_size is None else block_size, 1,
@@ -484,10 +481,6 @@ def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, st
     ctl = None
     pid = None
     if closed:
-        from dwo_env.policies import as_policy
-
-        from .policies import ControlSettings
-
         as_policy(policy)  # validates
         pid = policy_identity(policy, policy_key)
         if pid is None and store is not None:
@@ -702,12 +695,10 @@ def _run_map(spec, client, store, overwrite, max_blocks, parallel, progress, on_
     if max_blocks is not None:
         todo = todo[:max_blocks]
     if parallel is None:
-        from numba import get_num_threads
-
         parallel = client is None and get_num_threads() > 1
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: progress bars only
 
         pts_done = sum(spec.block_range(b)[1] - spec.block_range(b)[0] for b in np.flatnonzero(done))
         bar = tqdm(total=spec.n_points, initial=pts_done, unit="pt", desc="chaos_map",

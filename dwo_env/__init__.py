@@ -48,7 +48,7 @@ def __getattr__(name):
 
 
 def _register():
-    from gymnasium.envs.registration import register, registry
+    from gymnasium.envs.registration import register, registry  # lazy: keeps import dwo_env fast
 
     for env_id, kwargs in ENV_IDS.items():
         if env_id not in registry:

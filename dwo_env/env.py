@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -201,8 +202,6 @@ class DoubleWellEnv(SettingsAttributes, gym.Env):
     @spec.setter
     def spec(self, value):
         if value is not None and value.max_episode_steps is None:
-            import dataclasses
-
             value = dataclasses.replace(value, max_episode_steps=self._max_steps)
         self.__dict__["_spec"] = value
 

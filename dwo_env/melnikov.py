@@ -277,7 +277,7 @@ def log_sech_power_fourier(nu, k):
     ``J_nu(k) = 2^(nu-1) |Gamma((nu + i k)/2)|^2 / Gamma(nu)``, Gradshteyn-Ryzhik 3.985.1;
     for large k it decays like ``2^(nu-1)/Gamma(nu) * 2 pi (k/2)^(nu-1) exp(-pi k/2)``.
     """
-    from scipy.special import gammaln, loggamma
+    from scipy.special import gammaln, loggamma  # lazy: scipy loads on first use
 
     nu_a = np.asarray(nu, dtype=float)
     k_a = np.asarray(k, dtype=float)
@@ -434,7 +434,7 @@ def log_melnikov_i2(params) -> float:
     except OverflowError:  # lgamma beyond the doubles (p or nu ~ 1e306): the betaln form below
         out = math.nan
     if not math.isfinite(out):  # huge p or nu: lgamma's inf - inf; the terms' inf - inf
-        from scipy.special import betaln
+        from scipy.special import betaln  # lazy: scipy loads on first use
 
         lnb = float(betaln(a, b))
         if not math.isfinite(lnb):  # a, b ~ 1e306: Stirling, each term finite

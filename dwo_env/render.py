@@ -44,7 +44,7 @@ class PhasePlaneRenderer:
         else:
             # lazy: matplotlib loads on the first frame, not with the env
             from matplotlib.backends.backend_agg import FigureCanvasAgg
-            from matplotlib.figure import Figure
+            from matplotlib.figure import Figure  # lazy: plotting only (no matplotlib at import)
 
             self.fig = Figure(figsize=(size / dpi, size / dpi), dpi=dpi)
             FigureCanvasAgg(self.fig)
@@ -113,7 +113,7 @@ class PhasePlaneRenderer:
         """Show the last frame in the pyplot window (``human`` mode)."""
         # lazy: matplotlib loads on the first frame, not with the env
         import matplotlib
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: plotting only (no matplotlib at import)
 
         self.fig.canvas.blit(self.fig.bbox)
         if matplotlib.get_backend().lower() != "agg":
@@ -135,7 +135,7 @@ class _Glyphs:
     def __init__(self, dpi: float, fontsize: float):
         # lazy: matplotlib loads on the first frame, not with the env
         from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from matplotlib.figure import Figure  # lazy: plotting only (no matplotlib at import)
 
         h = int(math.ceil(fontsize * dpi / 72 * 1.6))
         self.height = h

@@ -20,6 +20,7 @@ from gymnasium import spaces
 
 from . import tasks
 from .defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS, U_MAX, V_BOUND, X_BOUND
+from .melnikov import melnikov_scales
 from .params import FIELDS, OscillatorParams, check_stability
 from .validation import check_number, check_positive
 
@@ -385,7 +386,6 @@ def melnikov_info(params: OscillatorParams) -> dict:
     """``{"mu_c": .., "mu_ratio": mu/mu_c}`` for a double well (empty otherwise): info keys."""
     if not params.is_double_well:
         return {}
-    from .melnikov import melnikov_scales
 
     sc = melnikov_scales(params)
     return {"mu_c": float(sc.mu_c), "mu_ratio": float(sc.mu_ratio)}

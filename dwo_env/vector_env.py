@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import core, tasks
+from .params import FIELDS, OscillatorParams
 from .settings import (_RESET_OPTIONS, MAX_STEP_COUNT, PHASE_LIMIT, SettingsAttributes, as_real_array,
                        make_settings, melnikov_info)
 from .validation import check_number, show
@@ -210,7 +211,6 @@ class DoubleWellVectorEnv(SettingsAttributes, VectorEnv):
     def _row_params(self, i: int):
         if not self._randomized:
             return self._params
-        from .params import FIELDS, OscillatorParams
 
         row = self._physics[i]
         return OscillatorParams(**{name: float(row[name]) for name in FIELDS})

@@ -54,7 +54,16 @@ import os
 import re
 from pathlib import Path
 
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+import dwo_env  # noqa: F401 (registers DoubleWell-v0)
 from dwo_env.defaults import U_MAX
+from dwo_env.params import FIELDS, OscillatorParams
+
+from ..controllers import build_agent
+from ..train import algo_class
 
 __all__ = ["load", "env_kwargs", "card", "available", "write_card", "verify_files",
            "space_record", "record_manifest", "PretrainedError", "MANIFEST", "KINDS"]
@@ -244,9 +253,6 @@ def record_manifest(name: str, directory: str | os.PathLike | None = None) -> di
 
 def space_record(space) -> dict:
     """A JSON-able record of a gymnasium Box space (type, shape, dtype, low, high)."""
-    import numpy as np
-    from gymnasium import spaces
-
     if not isinstance(space, spaces.Box):
         raise PretrainedError(f"only Box spaces are recorded, got {type(space).__name__}")
     return {"type": "Box", "shape": list(space.shape), "dtype": str(space.dtype),
@@ -273,7 +279,7 @@ def _check_spaces(name: str, meta: dict, model) -> None:
 
 
 def _check_weights(name: str, model) -> None:
-    import torch
+    import torch  # lazy: an optional extra, needed only here
 
     for pname, p in model.policy.state_dict().items():
         if torch.is_floating_point(p) and not bool(torch.isfinite(p).all()):
@@ -304,8 +310,6 @@ def load(name: str, directory: str | os.PathLike | None = None):
         Unknown name; a missing, truncated, corrupted or replaced file; a model SB3 cannot read;
         spaces that differ from the card's; non-finite weights. The message names the agent.
     """
-    from ..train import algo_class
-
     meta = verify_files(name, directory)
     path = _dir(directory) / f"{name}.zip"
     try:
@@ -322,10 +326,6 @@ def load(name: str, directory: str | os.PathLike | None = None):
     if meta["kind"] == "ogy_lock":
         # a learned approach with OGY locks on the UPOs (agents.noninvasive): the card holds the
         # locks' orbits and gains' settings
-        from dwo_env.params import FIELDS, OscillatorParams
-
-        from ..controllers import build_agent
-
         try:
             kw = meta["env_kwargs"]
             params = OscillatorParams(**{k: kw[k] for k in FIELDS if k in kw})
@@ -378,16 +378,10 @@ def write_card(name: str, meta: dict, model=None, directory: str | os.PathLike |
             raise PretrainedError(f"pretrained agent {name!r}: write {name}{s} into {d} before "
                                   "its card")
     if model is None:
-        from ..train import algo_class
-
         model = algo_class(meta["algo"]).load(d / f"{name}.zip", device="cpu")
     spaces_ = {"observation_space": space_record(model.observation_space),
                "action_space": space_record(model.action_space)}
     if check_env:
-        import gymnasium as gym
-
-        import dwo_env  # noqa: F401 (registers DoubleWell-v0)
-
         env = gym.make("DoubleWell-v0", **meta["env_kwargs"])
         try:
             for key in spaces_:

@@ -28,6 +28,8 @@ import numpy as np
 from dwo_env.melnikov import critical_amplitude, log_critical_amplitude
 from dwo_env.params import OscillatorParams
 
+from .._mpl import subplots
+
 DELTA = -2.0
 Q_AD = (2.5, 3.0, 3.5, 4.0)
 P_AD = (0.1, 0.5, 1.0, 2.0)
@@ -68,7 +70,7 @@ def kappa_local(q: float, p, delta: float = DELTA, gamma: float | None = None):
     ``1/2 ln(-delta) + ln A + psi(a)/2 + nu psi(b)/2 - (1+nu) psi(a+b)/2``,
     ``a = (p+2)/2``, ``b = (p+1) nu/2``: not constant in p, so ln(mu_c) is not exactly linear.
     """
-    from scipy.special import digamma
+    from scipy.special import digamma  # lazy: scipy loads on first use
 
     gamma = q if gamma is None else gamma
     nu = 2.0 / (q - 2.0)
@@ -170,8 +172,6 @@ def _draw_f(ax, d):
 
 
 def plot(d: dict, out: pathlib.Path) -> list[pathlib.Path]:
-    from .._mpl import subplots
-
     files = []
     fig, axs = subplots(3, 2, figsize=(11, 13))
     _draw_ad(axs[:2].ravel(), d["ad"])

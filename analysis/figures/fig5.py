@@ -26,9 +26,10 @@ import time
 
 import numpy as np
 
+from analysis.bifurcation import bifurcation_diagram
 from dwo_env.params import OscillatorParams
 
-from analysis.bifurcation import bifurcation_diagram
+from .._mpl import subplots
 
 PARAMS = OscillatorParams(alpha=0.1, p=0.5, q=2.5, delta=-2.0, gamma=2.5, omega=1.1)
 X0, V0 = 0.45, 0.1
@@ -92,8 +93,6 @@ def summary(d) -> str:
 
 
 def plot(d, out: pathlib.Path, n_plot: int = N_PLOT) -> list[pathlib.Path]:
-    from .._mpl import subplots
-
     mu, lam = d.values, d.lam
     fig, (ax1, ax2) = subplots(2, 1, figsize=(8, 8), sharex=True)
     for a, b in PAPER_WINDOWS:

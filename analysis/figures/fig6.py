@@ -26,11 +26,13 @@ import sys
 
 import numpy as np
 
-from dwo_env.params import OscillatorParams
-
 from analysis.lyapunov import max_lyapunov
 from analysis.poincare import orbit, poincare_section
 from analysis.zero_one import zero_one_test
+from dwo_env.melnikov import critical_amplitude
+from dwo_env.params import OscillatorParams
+
+from .._mpl import subplots
 
 PARAMS = OscillatorParams(alpha=0.1, p=0.5, q=2.5, delta=-2.0, gamma=2.5, omega=1.1)
 X0, V0 = 0.45, 0.1
@@ -43,19 +45,13 @@ MAP_PERIODS_D = 20000
 
 
 def melnikov_curve(omega=OMEGA):
-    """``mu_c/alpha`` on ``omega``, or None when ``dwo_env.melnikov`` is not available."""
-    try:
-        from dwo_env.melnikov import critical_amplitude
-    except ImportError:
-        return None
+    """``mu_c/alpha`` on ``omega``."""
     return np.asarray(critical_amplitude(PARAMS, omega=omega)) / PARAMS.alpha
 
 
 def compute(map_periods=MAP_PERIODS, map_periods_d=MAP_PERIODS_D, portrait_periods=PORTRAIT_PERIODS):
     d = {"melnikov": melnikov_curve(), "mu_c_11": None, "trial": {}}
     if d["melnikov"] is not None:
-        from dwo_env.melnikov import critical_amplitude
-
         d["mu_c_11"] = float(critical_amplitude(PARAMS))
     for mu in TRIAL_MU:
         P = PARAMS.replace(mu=mu)
@@ -87,8 +83,6 @@ def summary(d) -> str:
 
 
 def plot(d, out: pathlib.Path) -> list[pathlib.Path]:
-    from .._mpl import subplots
-
     fig, axs = subplots(2, 2, figsize=(11, 9.5))
     ax = axs[0, 0]
     if d["melnikov"] is not None:

@@ -28,10 +28,12 @@ import time
 
 import numpy as np
 
+from analysis.map_plot import plot_map
+from analysis.map_store import cf_labelled
+from analysis.sweep import chaos_map
 from dwo_env.params import OscillatorParams
 
-from analysis.map_plot import plot_map
-from analysis.sweep import chaos_map
+from .._mpl import subplots
 
 PARAMS = OscillatorParams(alpha=0.1, p=0.5, q=2.5, delta=-2.0, gamma=2.5, mu=0.24, omega=1.1)
 MEASURES = ("lyapunov", "zero_one", "melnikov_ratio", "well_occupancy", "x_min", "x_max")
@@ -75,8 +77,6 @@ def summary(ds, name: str) -> str:
 
 
 def plot(a, b, out: pathlib.Path) -> list[pathlib.Path]:
-    from .._mpl import subplots
-
     files = []
     fig, axs = subplots(1, 2, figsize=(12.5, 5))
     # colours saturate below -0.5: the strongly contracting points at mu ~ 0 (finite-time
@@ -118,8 +118,6 @@ def plot(a, b, out: pathlib.Path) -> list[pathlib.Path]:
 
 def save(ds, path: pathlib.Path) -> pathlib.Path:
     """Write the map as netCDF with its CF attributes (long_name, units, Conventions)."""
-    from analysis.map_store import cf_labelled
-
     out = cf_labelled(ds)
     out.assign(done=out.done.astype("i1")).to_netcdf(path)
     return path
@@ -136,7 +134,7 @@ def main(argv=None):
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.replot:
-        import xarray as xr
+        import xarray as xr  # lazy: an optional extra, needed only here
 
         a = xr.load_dataset(out / "fig_maps_mu_omega.nc")
         b = xr.load_dataset(out / "fig_maps_p_q.nc")

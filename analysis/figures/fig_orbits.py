@@ -55,9 +55,10 @@ def plot(orbits, section, path):
     with counts; the period-1 points numbered as in the CSV). Right: the period-1 and period-2
     orbits in the phase plane, one colour per orbit, labelled by index, kind and wells. Both
     legends sit below their axes, so no orbit is hidden."""
+    # lazy: plotting only (no matplotlib at import)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
+    from matplotlib.figure import Figure  # lazy: plotting only (no matplotlib at import)
+    from matplotlib.lines import Line2D  # lazy: plotting only (no matplotlib at import)
 
     fig = Figure(figsize=(14, 8.2))
     FigureCanvasAgg(fig)

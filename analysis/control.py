@@ -1,25 +1,32 @@
-"""Closed-loop settings of the diagnostics ([`ControlSettings`][analysis.policies.ControlSettings]).
+"""The closed-loop diagnostics' settings ([`ControlSettings`][analysis.control.ControlSettings]): a
+documented subset of the env's settings ([`dwo_env.settings.EnvSettings`][dwo_env.settings.EnvSettings]).
 
-The policy protocol and its adapters (``from_sb3``, ``from_callable``, ``zero_policy``,
-``as_policy``) live in [`dwo_env.policies`][dwo_env.policies]; this module holds what only the closed-loop
-diagnostics need: the env's control and task settings (control steps per period, ``u_max``,
-task options) validated by the env's rules.
+The diagnostics run the env's step kernel, so their control settings are the env's: the same
+field names, the same defaults (taken from ``EnvSettings``) and the same validation
+([`dwo_env.settings.make_settings`][dwo_env.settings.make_settings]). Only the fields the closed
+loop reads are kept (the control grid, ``u_max``, the task and its observation options), plus
+the first commanded well, which the env draws at reset and the diagnostics take as given. The
+policy protocol and its adapters live in [`dwo_env.policies`][dwo_env.policies].
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, U_MAX, V_BOUND, X_BOUND
+from dwo_env.settings import EnvSettings, make_settings
 
 __all__ = ["ControlSettings"]
 
 _TASK_OPTIONS = ("target_well", "command_periods", "x_bound", "v_bound")
+#: EnvSettings' defaults: the one place the env's settings are defaulted
+_ENV = {f.name: f.default for f in dataclasses.fields(EnvSettings)}
 
 
 @dataclasses.dataclass(frozen=True)
 class ControlSettings:
-    """Closed-loop settings, with the env's meaning and defaults (validated by the env's rules).
+    """Closed-loop settings: the fields of [`EnvSettings`][dwo_env.settings.EnvSettings] the
+    closed loop reads, with the env's meaning and defaults (validated by the env's rules), and
+    the first commanded well.
 
     ``control_steps_per_period`` (20), ``u_max`` (0.1), ``task`` ("suppress" or "jump"),
     ``target_well`` (jump: the first commanded well, +1 or -1; default +1), ``command_periods``
@@ -28,24 +35,24 @@ class ControlSettings:
     stop a trajectory that leaves it).
     """
 
-    control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD
-    u_max: float = U_MAX
-    task: str = "suppress"
+    control_steps_per_period: int = _ENV["control_steps_per_period"]
+    u_max: float = _ENV["u_max"]
+    task: str = _ENV["task"]
     target_well: float = 1.0
-    command_periods: float = 10.0
-    x_bound: float = X_BOUND
-    v_bound: float = V_BOUND
+    command_periods: float = _ENV["command_periods"]
+    x_bound: float = _ENV["x_bound"]
+    v_bound: float = _ENV["v_bound"]
 
     @property
     def command_steps(self) -> int:
-        return max(1, int(round(self.command_periods * self.control_steps_per_period)))
+        """Control steps per command (jump): the env's rule, ``EnvSettings.command_steps``."""
+        return EnvSettings.command_steps.fget(self)
 
     @classmethod
-    def make(cls, control_steps_per_period=CONTROL_STEPS_PER_PERIOD, u_max=0.1, task="suppress",
+    def make(cls, control_steps_per_period=_ENV["control_steps_per_period"], u_max=_ENV["u_max"],
+             task=_ENV["task"],
              task_options: dict | None = None) -> "ControlSettings":
         """Validate through [`dwo_env.settings.make_settings`][dwo_env.settings.make_settings] (same errors as the env's kwargs)."""
-        from dwo_env.settings import make_settings
-
         opts = dict(task_options or {})
         unknown = set(opts) - set(_TASK_OPTIONS)
         if unknown:
