@@ -170,7 +170,7 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     ``spp/control_steps_per_period`` RK4 steps of the interval, recording sections,
     trajectory and renormalisations. The force statistics read the kernel's clipped actions
     and forces. ``control`` is a
-    [`analysis.policies.ControlSettings`][analysis.policies.ControlSettings].
+    [`analysis.control.ControlSettings`][analysis.control.ControlSettings].
     """
     from dwo_env import core
 

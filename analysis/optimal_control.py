@@ -32,7 +32,8 @@ value iteration, Falcone & Ferretti):
 A state whose image leaves the grid is treated as unable to reach the target through that level
 (the grid bounds the problem; `default_grid` covers the env's start box and the
 uncontrolled attractor). The values are approximations: their convergence under grid
-refinement is reported by `refinement`. `lower_bound` gives a certified lower bound
+refinement is reported by `scripts/optimal_frontier.py` (part e) and pinned in
+tests/analysis/test_optimal_control.py. `lower_bound` gives a certified lower bound
 (set-oriented, Junge & Osinga, ESAIM COCV 10, 2004; Gruene & Junge, Syst. Control Lett. 2005)
 with the elementary energy floor (`energy_floor`).
 """
@@ -48,8 +49,13 @@ import numpy as np
 from numba import njit
 
 from dwo_env import dynamics
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, SUBSTEPS
 from dwo_env.params import OscillatorParams, check_params, check_stability
 from dwo_env.validation import check_int, check_positive
+
+from ._lower_bound import graph_lower_bound
+from ._mpl import axes
+from .periodic_orbits import orbit_linearization
 
 __all__ = [
     "StateGrid",
@@ -64,7 +70,6 @@ __all__ = [
     "lower_bound",
     "LowerBound",
     "energy_floor",
-    "refinement",
     "slice_of",
     "flow_maps",
 ]
@@ -235,8 +240,6 @@ class OrbitNeighbourhood:
         """``(M, branches, 2)``: every branch's state at the start of each slice (``inf`` where
         ``section_only`` excludes it)."""
         if M not in self._refs:
-            from .periodic_orbits import orbit_linearization
-
             out = []
             for o in self.orbits:
                 if o.phase != 0.0:
@@ -256,12 +259,12 @@ class OrbitNeighbourhood:
         dv = np.asarray(v, dtype=np.float64)[..., None] - ref[..., 1]
         return dx * dx + dv * dv
 
-    def contains(self, params, x, v, k, M: int = 20) -> np.ndarray:
+    def contains(self, params, x, v, k, M: int = CONTROL_STEPS_PER_PERIOD) -> np.ndarray:
         """States within ``radius`` of a branch of an orbit at slice ``k``."""
         with np.errstate(invalid="ignore"):
             return (self._d2(x, v, k, M) < self.radius ** 2).any(-1)
 
-    def box_mask(self, params, xlo, xhi, vlo, vhi, k, M: int = 20) -> np.ndarray:
+    def box_mask(self, params, xlo, xhi, vlo, vhi, k, M: int = CONTROL_STEPS_PER_PERIOD) -> np.ndarray:
         """Boxes that intersect a disc (exactly: the box's nearest point to the centre)."""
         ref = self.refs(M)[np.asarray(k) % M]
         with np.errstate(invalid="ignore"):
@@ -390,8 +393,8 @@ class ControlGrid:
     params: OscillatorParams
     u_max: float
     levels: np.ndarray
-    M: int = 20
-    substeps: int = 10
+    M: int = CONTROL_STEPS_PER_PERIOD
+    substeps: int = SUBSTEPS
 
     @property
     def dt(self) -> float:
@@ -634,8 +637,6 @@ class ValueFunction:
         """The value function at ``phase`` over the grid, with the separatrix (H = 0) and the
         target drawn; minimum time in forcing periods (``min_time``), cost (``min_cost``).
         Returns the matplotlib Figure."""
-        from ._mpl import axes
-
         k = int(slice_of(phase, self.control.M))
         ax = axes(ax, figsize=(6.4, 5.0))
         fig = ax.figure
@@ -728,7 +729,7 @@ def _check_target(target):
 
 
 def hold_time(params: OscillatorParams, u_max: float, target, *, grid=None, levels=(-1.0, 0.0, 1.0),
-              horizon_periods: float = 10.0, control_steps_per_period: int = 20, substeps: int = 10,
+              horizon_periods: float = 10.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS,
               _tables_cache=None) -> ValueFunction:
     """How long the state can be kept in ``target`` (a set: a Well's in-well rule or an orbit
     neighbourhood), up to ``horizon_periods``: the viability value ``E(z, k) = 0`` outside,
@@ -756,7 +757,7 @@ def hold_time(params: OscillatorParams, u_max: float, target, *, grid=None, leve
 
 def min_time(params: OscillatorParams, u_max: float, target, *, grid=None,
              levels=(-1.0, 0.0, 1.0), horizon_periods: float = 50.0,
-             control_steps_per_period: int = 20, substeps: int = 10) -> ValueFunction:
+             control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS) -> ValueFunction:
     """Minimum time to ``target`` on the env's control grid, by value iteration.
 
     Parameters
@@ -811,7 +812,7 @@ def min_time(params: OscillatorParams, u_max: float, target, *, grid=None,
 
 def min_cost(params: OscillatorParams, u_max: float, target, *, effort_weight: float,
              grid=None, levels=None, horizon_periods: float = 50.0,
-             control_steps_per_period: int = 20, substeps: int = 10) -> ValueFunction:
+             control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, substeps: int = SUBSTEPS) -> ValueFunction:
     """Minimum of ``int u^2 dt + effort_weight * t`` to ``target`` on the env's control grid.
 
     ``effort_weight`` (lam > 0) is the price of time in units of force squared: lam -> inf
@@ -933,8 +934,6 @@ class LowerBound:
 
     def plot(self, phase: float = 0.0, ax=None):
         """The graph bound at ``phase`` over the domain (forcing periods); returns the Figure."""
-        from ._mpl import axes
-
         t = self.table
         k = int(slice_of(phase, t.control_steps_per_period))
         ax = axes(ax, figsize=(6.4, 5.0))
@@ -950,8 +949,8 @@ class LowerBound:
 
 
 def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, domain=None,
-                horizon_periods: float = 50.0, control_steps_per_period: int = 20,
-                substeps: int = 10, state_samples: int = 3, control_samples: int = 3,
+                horizon_periods: float = 50.0, control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD,
+                substeps: int = SUBSTEPS, state_samples: int = 3, control_samples: int = 3,
                 safety: float = 2.0, control_margin: str = "chord",
                 progress: bool = False) -> LowerBound:
     """A certified lower bound on the minimum time to ``target`` on the env's control grid.
@@ -978,8 +977,6 @@ def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, do
         See `analysis._lower_bound.graph_lower_bound` (``control_margin="lipschitz"``: the
         plain Lipschitz margin, looser).
     """
-    from ._lower_bound import graph_lower_bound
-
     target = _check_target(target)
     cg = _control_grid(params, u_max, (-1.0, 1.0), control_steps_per_period, substeps)
     hp = check_positive("horizon_periods", horizon_periods, high=1e4)

@@ -17,14 +17,16 @@ from typing import NamedTuple
 
 import numpy as np
 
+from dwo_env.defaults import CONTROL_STEPS_PER_PERIOD, STEPS_PER_PERIOD, U_MAX
 from dwo_env.params import OscillatorParams
 from dwo_env.policies import as_policy
 
 from ._checks import (check_int, check_params, check_samples, check_schedule, check_stability,
                       check_states, section_offset)
 from ._drivers import run_closed, run_open, warn_non_finite
+from ._mpl import axes
 from ._results import lane_params
-from .policies import ControlSettings
+from .control import ControlSettings
 
 __all__ = ["poincare_section", "orbit", "Orbit", "PoincareSection"]
 
@@ -51,8 +53,6 @@ class PoincareSection(NamedTuple):
         -------
         matplotlib.axes.Axes
         """
-        from ._mpl import axes
-
         ax = axes(ax, figsize=(5.5, 4.5))
         style = {"marker": ".", "markersize": 1.5, "linestyle": "none", "color": "k", **kwargs}
         ax.plot(np.ravel(self.x), np.ravel(self.v), **style)
@@ -62,8 +62,8 @@ class PoincareSection(NamedTuple):
 
 
 def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, periods: int, *,
-                     phase: float = 0.0, steps_per_period: int = 200, policy=None,
-                     control_steps_per_period: int = 20, u_max: float = 0.1,
+                     phase: float = 0.0, steps_per_period: int = STEPS_PER_PERIOD, policy=None,
+                     control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, u_max: float = U_MAX,
                      task: str = "suppress", task_options: dict | None = None,
                      progress: bool | None = None, parallel: bool | None = None):
     """Stroboscopic samples ``(x, v)`` at ``t = phase/omega + kT`` after a transient.
@@ -147,8 +147,6 @@ class Orbit:
         -------
         matplotlib.axes.Axes
         """
-        from ._mpl import axes
-
         ax = axes(ax, figsize=(5.5, 4.5))
         ax.plot(self.x, self.v, **{"color": "0.4", "lw": 0.5, **kwargs})
         ax.set_xlabel("x")
@@ -157,9 +155,9 @@ class Orbit:
 
 
 def orbit(params: OscillatorParams, x0: float, v0: float, transient_periods: int, periods: int, *,
-          steps_per_period: int = 200, every: int = 1, policy=None,
-          control_steps_per_period: int = 20, u_max: float = 0.1, task: str = "suppress",
-          task_options: dict | None = None) -> Orbit:
+          steps_per_period: int = STEPS_PER_PERIOD, every: int = 1, policy=None,
+          control_steps_per_period: int = CONTROL_STEPS_PER_PERIOD, u_max: float = U_MAX,
+          task: str = "suppress", task_options: dict | None = None) -> Orbit:
     """The trajectory from ``(x0, v0)`` at t0 = 0 over ``periods`` periods after a transient.
 
     The same RK4 trajectory as [`poincare_section`][analysis.poincare.poincare_section] and [`analysis.lyapunov.max_lyapunov`][analysis.lyapunov.max_lyapunov]

@@ -486,8 +486,8 @@ def _compiled_closed_loop(p_mode: int, q_mode: int, per_row: bool):
 def entry_point(kernel, *args):
     """``kernel`` compiled for the types of ``args``, as a callable that skips numba's dispatch.
 
-    Numba's dispatcher types every argument at every call (about 4 us for a named tuple of
-    arrays); the compiled overload's entry point does not. The caller must pass arguments of
+    Numba's dispatcher types every argument at every call (a named tuple of arrays costs one
+    unboxing per field); the compiled overload's entry point does not. The caller must pass arguments of
     exactly these types afterwards (the envs allocate them once).
     """
     kernel.compile(tuple(_typeof(a) for a in args))
