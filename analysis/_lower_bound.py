@@ -93,7 +93,8 @@ from dwo_env import dynamics
 from dwo_env.params import OscillatorParams, check_params, check_stability
 from dwo_env.validation import check_float, check_int
 
-__all__ = ["BoundTable", "graph_lower_bound", "slice_enclosures"]
+__all__ = ["AdaptiveBoundTable", "BoundTable", "adaptive_lower_bound", "graph_lower_bound",
+           "slice_enclosures"]
 
 #: Relative widening (in box widths) of an enclosure's index rectangle and of the target test's box
 #: edges: covers the rounding of ``x_lo + i*wx`` against ``floor((x - x_lo)/wx)``.
@@ -235,72 +236,82 @@ def _fill_samples(i0, i1, nv, x_lo, wx, v_lo, wv, S, levels, X, V, U):
 
 
 @njit(cache=True)
+def _box_image(X1, V1, o, S, C, sx, sv, su, safety, chord, L):
+    """One box's images (lanes ``o .. o + S*S*C`` of ``X1, V1``): fills ``L`` (2, 4) with the
+    measured quotients (j = x, v, u, and the largest change of the u quotient between
+    neighbouring u intervals) and returns ``(xmin, xmax, vmin, vmax, gx, gv, finite)``: the
+    samples' bounding rectangle and the margins ``safety * sum_j L_ij s_j / 2`` (``chord``: the
+    u term from the change of the u quotient, else from the u quotient itself)."""
+    per = S * S * C
+    xmin = math.inf
+    xmax = -math.inf
+    vmin = math.inf
+    vmax = -math.inf
+    finite = True
+    for n in range(o, o + per):
+        xi = X1[n]
+        vi = V1[n]
+        if not (math.isfinite(xi) and math.isfinite(vi)):
+            finite = False
+        xmin = min(xmin, xi)
+        xmax = max(xmax, xi)
+        vmin = min(vmin, vi)
+        vmax = max(vmax, vi)
+    lxx = 0.0
+    lxv = 0.0
+    lxu = 0.0
+    lvx = 0.0
+    lvv = 0.0
+    lvu = 0.0
+    cxu = 0.0
+    cvu = 0.0
+    for a in range(S):
+        for b in range(S):
+            for c in range(C):
+                n = o + (a * S + b) * C + c
+                if a + 1 < S:
+                    m = n + S * C
+                    lxx = max(lxx, abs(X1[m] - X1[n]) / sx)
+                    lvx = max(lvx, abs(V1[m] - V1[n]) / sx)
+                if b + 1 < S:
+                    m = n + C
+                    lxv = max(lxv, abs(X1[m] - X1[n]) / sv)
+                    lvv = max(lvv, abs(V1[m] - V1[n]) / sv)
+                if c + 1 < C and su > 0.0:
+                    m = n + 1
+                    qx = (X1[m] - X1[n]) / su
+                    qv = (V1[m] - V1[n]) / su
+                    lxu = max(lxu, abs(qx))
+                    lvu = max(lvu, abs(qv))
+                    if c + 2 < C:
+                        cxu = max(cxu, abs((X1[m + 1] - X1[m]) / su - qx))
+                        cvu = max(cvu, abs((V1[m + 1] - V1[m]) / su - qv))
+    L[0, 0] = lxx
+    L[0, 1] = lxv
+    L[0, 2] = lxu
+    L[0, 3] = cxu
+    L[1, 0] = lvx
+    L[1, 1] = lvv
+    L[1, 2] = lvu
+    L[1, 3] = cvu
+    mxu = cxu if chord else lxu
+    mvu = cvu if chord else lvu
+    gx = safety * 0.5 * (lxx * sx + lxv * sv + mxu * su)
+    gv = safety * 0.5 * (lvx * sx + lvv * sv + mvu * su)
+    return xmin, xmax, vmin, vmax, gx, gv, finite
+
+
+@njit(cache=True)
 def _enclose(X1, V1, nbox, S, C, sx, sv, su, safety, chord, x_lo, x_hi, nx, wx, v_lo, v_hi, nv,
              wv, eps, rect, outside, L):
     """Per box (``nbox`` consecutive blocks of ``S*S*C`` lanes of images ``X1, V1``): the
-    measured quotients ``L[b, i, j]`` (j = x, v, u, and the largest change of the u quotient
-    between neighbouring u intervals), the inflated bounding rectangle and its index rectangle
-    ``rect[b] = (ix_lo, ix_hi, iv_lo, iv_hi)`` (clipped to the grid); ``outside[b]`` when the
-    enclosure leaves the domain or an image is not finite. ``chord``: the u margin from the
-    change of the u quotient (else from the u quotient itself)."""
+    measured quotients ``L[b]`` and margins (`_box_image`), the inflated bounding rectangle and
+    its index rectangle ``rect[b] = (ix_lo, ix_hi, iv_lo, iv_hi)`` (clipped to the grid);
+    ``outside[b]`` when the enclosure leaves the domain or an image is not finite."""
     per = S * S * C
     for bx in range(nbox):
-        o = bx * per
-        xmin = math.inf
-        xmax = -math.inf
-        vmin = math.inf
-        vmax = -math.inf
-        finite = True
-        for n in range(o, o + per):
-            xi = X1[n]
-            vi = V1[n]
-            if not (math.isfinite(xi) and math.isfinite(vi)):
-                finite = False
-            xmin = min(xmin, xi)
-            xmax = max(xmax, xi)
-            vmin = min(vmin, vi)
-            vmax = max(vmax, vi)
-        lxx = 0.0
-        lxv = 0.0
-        lxu = 0.0
-        lvx = 0.0
-        lvv = 0.0
-        lvu = 0.0
-        cxu = 0.0
-        cvu = 0.0
-        for a in range(S):
-            for b in range(S):
-                for c in range(C):
-                    n = o + (a * S + b) * C + c
-                    if a + 1 < S:
-                        m = n + S * C
-                        lxx = max(lxx, abs(X1[m] - X1[n]) / sx)
-                        lvx = max(lvx, abs(V1[m] - V1[n]) / sx)
-                    if b + 1 < S:
-                        m = n + C
-                        lxv = max(lxv, abs(X1[m] - X1[n]) / sv)
-                        lvv = max(lvv, abs(V1[m] - V1[n]) / sv)
-                    if c + 1 < C and su > 0.0:
-                        m = n + 1
-                        qx = (X1[m] - X1[n]) / su
-                        qv = (V1[m] - V1[n]) / su
-                        lxu = max(lxu, abs(qx))
-                        lvu = max(lvu, abs(qv))
-                        if c + 2 < C:
-                            cxu = max(cxu, abs((X1[m + 1] - X1[m]) / su - qx))
-                            cvu = max(cvu, abs((V1[m + 1] - V1[m]) / su - qv))
-        L[bx, 0, 0] = lxx
-        L[bx, 0, 1] = lxv
-        L[bx, 0, 2] = lxu
-        L[bx, 0, 3] = cxu
-        L[bx, 1, 0] = lvx
-        L[bx, 1, 1] = lvv
-        L[bx, 1, 2] = lvu
-        L[bx, 1, 3] = cvu
-        mxu = cxu if chord else lxu
-        mvu = cvu if chord else lvu
-        gx = safety * 0.5 * (lxx * sx + lxv * sv + mxu * su)
-        gv = safety * 0.5 * (lvx * sx + lvv * sv + mvu * su)
+        xmin, xmax, vmin, vmax, gx, gv, finite = _box_image(X1, V1, bx * per, S, C, sx, sv, su,
+                                                            safety, chord, L[bx])
         lo_x = xmin - gx
         hi_x = xmax + gx
         lo_v = vmin - gv
@@ -582,3 +593,651 @@ def graph_lower_bound(params, u_max, target_boxes, *, domain, boxes=(301, 301),
                       lipschitz=lip_slice.max(axis=0), lipschitz_by_slice=lip_slice,
                       outside_fraction=float(outside.mean()), sweeps=int(sweeps),
                       seconds={"enclosures": t1 - t0, "sweeps": t2 - t1}, params=params)
+
+
+# ===================================================================== adaptive subdivision
+# The box collection of every slice is a quadtree over the uniform base grid (GAIO-style:
+# Dellnitz & Junge; Junge & Osinga 2004; Gruene & Junge 2005). Node arrays are global over the
+# slices; the base boxes are the roots, node ``k*n0x*n0v + a*n0v + b`` for slice k and base box
+# (a, b); the four children of a node are consecutive, ``child[n] + 2*ca + cb`` (ca, cb the x
+# and v halves), and have larger ids than their parent. A node at level l with indices (ix, iv)
+# is ``[x_lo + ix*wx0*2^-l, x_lo + (ix+1)*wx0*2^-l] x [...]``: a child's edges are its parent's
+# exactly (scaling by powers of 2 is exact). ``d`` holds a leaf's bound and an internal node's
+# subtree minimum (a node inside an enclosure stands for all its leaves).
+
+@njit(cache=True)
+def _node_box(n, level, ix, iv, x_lo, v_lo, wx0, wv0):
+    """Edges ``(x0, x1, v0, v1)`` of node ``n``."""
+    s = 0.5 ** level[n]
+    wx = wx0 * s
+    wv = wv0 * s
+    return x_lo + ix[n] * wx, x_lo + (ix[n] + 1) * wx, v_lo + iv[n] * wv, v_lo + (iv[n] + 1) * wv
+
+
+@njit(cache=True)
+def _root_range(lo, hi, o, w, n0):
+    """Base-grid index range of the boxes that meet ``[lo, hi]`` (widened by ``EDGE_EPS``)."""
+    a0 = math.floor((lo - o) / w - EDGE_EPS)
+    a1 = math.floor((hi - o) / w + EDGE_EPS)
+    return min(max(a0, 0), n0 - 1), min(max(a1, 0), n0 - 1)
+
+
+@njit(cache=True)
+def _meets(x0, x1, v0, v1, r, tx, tv):
+    """Box ``[x0, x1] x [v0, v1]`` meets the rectangle ``r`` (widened by ``tx, tv``)."""
+    return x0 <= r[1] + tx and x1 >= r[0] - tx and v0 <= r[3] + tv and v1 >= r[2] - tv
+
+
+@njit(cache=True)
+def _rect_min(r, k1, n0x, n0v, x_lo, v_lo, wx0, wv0, level, ix, iv, child, d, cap, stack):
+    """The smallest ``d`` over the leaves of slice ``k1`` that meet rectangle ``r`` (``cap`` if
+    none is smaller): branch and bound on the subtree minima."""
+    tx = EDGE_EPS * wx0
+    tv = EDGE_EPS * wv0
+    a0, a1 = _root_range(r[0], r[1], x_lo, wx0, n0x)
+    b0, b1 = _root_range(r[2], r[3], v_lo, wv0, n0v)
+    m = cap
+    for a in range(a0, a1 + 1):
+        for b in range(b0, b1 + 1):
+            root = (k1 * n0x + a) * n0v + b
+            if d[root] >= m:
+                continue
+            top = 1
+            stack[0] = root
+            while top > 0:
+                top -= 1
+                n = stack[top]
+                if d[n] >= m:
+                    continue
+                c = child[n]
+                x0, x1, v0, v1 = _node_box(n, level, ix, iv, x_lo, v_lo, wx0, wv0)
+                if c < 0 or (x0 >= r[0] and x1 <= r[1] and v0 >= r[2] and v1 <= r[3]):
+                    m = d[n]   # a leaf that meets r, or a subtree inside r
+                    continue
+                for q in range(4):
+                    cc = c + q
+                    if d[cc] < m:
+                        y0, y1, w0, w1 = _node_box(cc, level, ix, iv, x_lo, v_lo, wx0, wv0)
+                        if _meets(y0, y1, w0, w1, r, tx, tv):
+                            stack[top] = cc
+                            top += 1
+    return m
+
+
+@njit(cache=True)
+def _subtree_mins(order, p0, p1, child, d):
+    """Internal nodes of ``order[p0:p1]`` (one slice, ids ascending) get their children's
+    minimum, children first (they have the larger ids)."""
+    for p in range(p1 - 1, p0 - 1, -1):
+        n = order[p]
+        c = child[n]
+        if c >= 0:
+            d[n] = min(min(d[c], d[c + 1]), min(d[c + 2], d[c + 3]))
+
+
+@njit(cache=True)
+def _bellman_tree(order, start, M, n0x, n0v, x_lo, v_lo, wx0, wv0, level, ix, iv, child, rect,
+                  outside, target, cap, d):
+    """`_bellman` on the quadtrees: ``d`` (0 on target leaves, ``cap`` on the other leaves on
+    entry) becomes the shortest-path bound. Returns the passes."""
+    stack = np.empty(256, dtype=np.int64)
+    for k in range(M):
+        _subtree_mins(order, start[k], start[k + 1], child, d)
+    passes = 0
+    changed = True
+    while changed:
+        changed = False
+        passes += 1
+        for kk in range(M):
+            k = M - 1 - kk
+            k1 = (k + 1) % M
+            for p in range(start[k], start[k + 1]):
+                n = order[p]
+                if child[n] >= 0 or target[n]:
+                    continue
+                if outside[n]:
+                    best = 1
+                else:
+                    best = min(cap, _rect_min(rect[n], k1, n0x, n0v, x_lo, v_lo, wx0, wv0, level,
+                                              ix, iv, child, d, cap, stack) + 1)
+                if best < d[n]:
+                    d[n] = best
+                    changed = True
+            _subtree_mins(order, start[k], start[k + 1], child, d)
+    return passes
+
+
+@njit(cache=True)
+def _locate(x, v, k, n0x, n0v, x_lo, v_lo, wx0, wv0, level, ix, iv, child):
+    """The leaf of slice ``k`` that holds ``(x, v)`` (inside the domain; a point on an edge
+    reads the box above it, as `BoundTable.steps_at`)."""
+    a = min(max(math.floor((x - x_lo) / wx0), 0), n0x - 1)
+    b = min(max(math.floor((v - v_lo) / wv0), 0), n0v - 1)
+    n = (k * n0x + a) * n0v + b
+    while child[n] >= 0:
+        s = 0.5 ** (level[n] + 1)
+        ca = 1 if x >= x_lo + (2 * ix[n] + 1) * (wx0 * s) else 0
+        cb = 1 if v >= v_lo + (2 * iv[n] + 1) * (wv0 * s) else 0
+        n = child[n] + 2 * ca + cb
+    return n
+
+
+@njit(cache=True)
+def _near_optimal(seeds, limit, M, n0x, n0v, x_lo, v_lo, wx0, wv0, slice_, level, ix, iv, child,
+                  rect, outside, target, d, mark):
+    """Marks every leaf on a graph path of at most ``limit`` edges from a seed leaf to a target
+    (or out of the domain): layer j holds the leaves reached in j edges with ``j + d <= limit``
+    (a leaf off every such path is never entered: the subtree minima prune). Returns the leaves
+    marked."""
+    N = d.shape[0]
+    stamp = np.full(N, -1, dtype=np.int32)
+    cur = np.empty(N, dtype=np.int64)
+    nxt = np.empty(N, dtype=np.int64)
+    stack = np.empty(256, dtype=np.int64)
+    tx = EDGE_EPS * wx0
+    tv = EDGE_EPS * wv0
+    nc = 0
+    for s in seeds:
+        if d[s] <= limit and stamp[s] != 0:
+            stamp[s] = 0
+            cur[nc] = s
+            nc += 1
+    marked = 0
+    for j in range(limit + 1):
+        nn = 0
+        room = limit - j - 1   # a successor needs d <= room
+        for p in range(nc):
+            n = cur[p]
+            if not mark[n]:
+                mark[n] = True
+                marked += 1
+            if target[n] or outside[n] or room < 0:
+                continue
+            r = rect[n]
+            k1 = (slice_[n] + 1) % M
+            a0, a1 = _root_range(r[0], r[1], x_lo, wx0, n0x)
+            b0, b1 = _root_range(r[2], r[3], v_lo, wv0, n0v)
+            for a in range(a0, a1 + 1):
+                for b in range(b0, b1 + 1):
+                    top = 1
+                    stack[0] = (k1 * n0x + a) * n0v + b
+                    while top > 0:
+                        top -= 1
+                        m = stack[top]
+                        if d[m] > room:
+                            continue
+                        c = child[m]
+                        if c < 0:
+                            if stamp[m] != j + 1:
+                                stamp[m] = j + 1
+                                nxt[nn] = m
+                                nn += 1
+                            continue
+                        for q in range(4):
+                            cc = c + q
+                            if d[cc] <= room:
+                                y0, y1, w0, w1 = _node_box(cc, level, ix, iv, x_lo, v_lo, wx0, wv0)
+                                if _meets(y0, y1, w0, w1, r, tx, tv):
+                                    stack[top] = cc
+                                    top += 1
+        cur, nxt = nxt, cur
+        nc = nn
+        if nc == 0:
+            break
+    return marked
+
+
+@njit(cache=True)
+def _fill_box_samples(x0, v0, wx, wv, S, levels, X, V, U):
+    """Sample lanes of the boxes with lower corners ``(x0[b], v0[b])``, all ``wx x wv``: in
+    `_fill_samples`' order (box, x sample, v sample, control level)."""
+    C = levels.shape[0]
+    n = 0
+    for bx in range(x0.shape[0]):
+        for a in range(S):
+            xs = x0[bx] + (a + 0.5) * wx / S
+            for b in range(S):
+                vs = v0[bx] + (b + 0.5) * wv / S
+                for c in range(C):
+                    X[n] = xs
+                    V[n] = vs
+                    U[n] = levels[c]
+                    n += 1
+
+
+@njit(cache=True)
+def _enclose_rects(X1, V1, nbox, S, C, sx, sv, su, safety, chord, rect, raw, finite, L):
+    """Per box: the inflated enclosure ``rect[b] = (x_lo, x_hi, v_lo, v_hi)`` (as `_enclose`,
+    in coordinates), the samples' own bounding rectangle ``raw[b]`` and ``finite[b]``."""
+    per = S * S * C
+    for bx in range(nbox):
+        xmin, xmax, vmin, vmax, gx, gv, fin = _box_image(X1, V1, bx * per, S, C, sx, sv, su,
+                                                         safety, chord, L[bx])
+        finite[bx] = fin
+        raw[bx, 0] = xmin
+        raw[bx, 1] = xmax
+        raw[bx, 2] = vmin
+        raw[bx, 3] = vmax
+        rect[bx, 0] = xmin - gx
+        rect[bx, 1] = xmax + gx
+        rect[bx, 2] = vmin - gv
+        rect[bx, 3] = vmax + gv
+
+
+@njit(cache=True)
+def _locate_many(x, v, k, n0x, n0v, x_lo, v_lo, wx0, wv0, level, ix, iv, child, out):
+    for p in range(x.shape[0]):
+        out[p] = _locate(x[p], v[p], k[p], n0x, n0v, x_lo, v_lo, wx0, wv0, level, ix, iv, child)
+
+
+@dataclasses.dataclass
+class AdaptiveBoundTable:
+    """Graph lower bound on adaptively subdivided boxes (`adaptive_lower_bound`): the readers
+    of `BoundTable` (``steps_at``, ``periods_at``) on per-slice quadtrees over a base grid.
+
+    Attributes
+    ----------
+    slice_, level, ix, iv, child : ndarray
+        The nodes (module comment above `_node_box`): slice, level, indices at the level,
+        first child (-1 for a leaf).
+    rect : ndarray (N, 4)
+        Each node's enclosure ``(x_lo, x_hi, v_lo, v_hi)`` (a child's is intersected with its
+        parent's, see `adaptive_lower_bound`).
+    outside, target : ndarray (N,) bool
+    d : ndarray (N,) int32
+        A leaf's bound (control steps; ``horizon_steps + 1``: beyond the horizon), an internal
+        node's subtree minimum.
+    domain, base : the domain and the base grid ``(n0x, n0v)``
+    control_steps_per_period, substeps, dt, horizon_steps, u_max, safety, control_margin,
+    state_samples, control_samples : as `BoundTable`
+    max_depth : int
+    queries : ndarray (q, 3)
+        The states ``(x, v, k)`` the refinement followed.
+    rounds : list of dict
+        Per refinement round: ``leaves``, ``finest`` (the smallest box's ``(wx, wv)``),
+        ``steps`` (the bound at each query), ``seconds`` (cumulative wall time), ``new`` (boxes
+        split after it), ``passes``, ``split`` (cumulative seconds of enclosures, sweeps and the
+        path search).
+    violations : int
+        Children whose sampled images left their parent's enclosure (a measured failure of the
+        assumption on the parent; such a child keeps its own enclosure). 0 in every case tried.
+    lipschitz : ndarray (2, 4)
+        Largest measured quotients over the nodes whose enclosure stays in the domain.
+    stop : str
+        Why the refinement stopped.
+    params : OscillatorParams
+    """
+
+    slice_: np.ndarray
+    level: np.ndarray
+    ix: np.ndarray
+    iv: np.ndarray
+    child: np.ndarray
+    rect: np.ndarray
+    outside: np.ndarray
+    target: np.ndarray
+    d: np.ndarray
+    domain: tuple
+    base: tuple
+    control_steps_per_period: int
+    substeps: int
+    dt: float
+    horizon_steps: int
+    u_max: float
+    safety: float
+    control_margin: str
+    state_samples: int
+    control_samples: int
+    max_depth: int
+    queries: np.ndarray
+    rounds: list
+    violations: int
+    lipschitz: np.ndarray
+    stop: str
+    params: OscillatorParams
+
+    @property
+    def leaves(self) -> int:
+        """Number of leaf boxes over all slices."""
+        return int(np.count_nonzero(self.child < 0))
+
+    def _geometry(self):
+        x_lo, x_hi, v_lo, v_hi = self.domain
+        n0x, n0v = self.base
+        return n0x, n0v, x_lo, v_lo, (x_hi - x_lo) / n0x, (v_hi - v_lo) / n0v
+
+    def leaf_at(self, x, v, k):
+        """Leaf ids at ``(x, v)`` and slice ``k`` (broadcast), and the inside-domain mask."""
+        x, v, k = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
+                                      np.asarray(v, dtype=np.float64), np.asarray(k))
+        x_lo, x_hi, v_lo, v_hi = self.domain
+        inside = (x >= x_lo) & (x <= x_hi) & (v >= v_lo) & (v <= v_hi)
+        k = (k.astype(np.int64) % self.control_steps_per_period).ravel()
+        out = np.empty(x.size, dtype=np.int64)
+        xi = np.where(inside, x, x_lo).ravel()
+        vi = np.where(inside, v, v_lo).ravel()
+        _locate_many(xi, vi, k, *self._geometry(), self.level, self.ix, self.iv, self.child, out)
+        return out.reshape(x.shape), inside
+
+    def steps_at(self, x, v, k=0):
+        """The bound (control steps) at ``(x, v)`` and slice ``k`` (as `BoundTable.steps_at`)."""
+        x, v, k = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
+                                      np.asarray(v, dtype=np.float64), np.asarray(k))
+        for name, a in (("x", x), ("v", v)):
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite, got {a[~np.isfinite(a)][:3]}")
+        if k.dtype.kind not in "iu":
+            if k.dtype.kind != "f" or not np.all(np.isfinite(k)) or np.any(k != np.round(k)):
+                raise ValueError(f"k must be an integer phase slice, got {k.ravel()[:3]}")
+        leaf, inside = self.leaf_at(x, v, k.astype(np.int64))
+        return np.where(inside, self.d[leaf], 0).astype(np.int32)[()]
+
+    def periods_at(self, x, v, phase=0.0):
+        """The bound in forcing periods at ``(x, v)`` and forcing phase ``phase`` (as
+        `BoundTable.periods_at`)."""
+        return BoundTable.periods_at(self, x, v, phase)
+
+    def image(self, k, n=401):
+        """The bound at slice ``k`` on the centres of an ``n x n`` raster of the domain (for
+        pictures), with the raster's ``extent``."""
+        x_lo, x_hi, v_lo, v_hi = self.domain
+        xc = x_lo + (np.arange(n) + 0.5) * (x_hi - x_lo) / n
+        vc = v_lo + (np.arange(n) + 0.5) * (v_hi - v_lo) / n
+        X, V = np.meshgrid(xc, vc, indexing="ij")
+        return self.steps_at(X, V, k), (x_lo, x_hi, v_lo, v_hi)
+
+
+def _enclose_nodes(params, u_max, ids, slice_, level, ix, iv, dom, base, M, substeps, S, C,
+                   safety, chord, dt, h):
+    """Enclosures of nodes ``ids`` (grouped by slice and level: one sample spacing per group):
+    ``rect, raw, finite, lip`` in the order of ``ids``."""
+    P = params.as_array()
+    pm, qm = dynamics.modes(P)
+    kernel = dynamics.batch_kernel(pm, qm)
+    x_lo, x_hi, v_lo, v_hi = dom
+    wx0, wv0 = (x_hi - x_lo) / base[0], (v_hi - v_lo) / base[1]
+    levels = np.linspace(-u_max, u_max, C)
+    levels[0], levels[-1] = -u_max, u_max
+    su = 2.0 * u_max / (C - 1)
+    per = S * S * C
+    nb_chunk = max(1, CHUNK_LANES // per)
+    n = ids.size
+    rect = np.empty((n, 4))
+    raw = np.empty((n, 4))
+    finite = np.empty(n, dtype=np.bool_)
+    lip = np.empty((n, 2, 4))
+    key = slice_[ids].astype(np.int64) * 64 + level[ids]
+    order = np.argsort(key, kind="stable")
+    bounds = np.flatnonzero(np.diff(key[order])) + 1
+    for grp in np.split(order, bounds):
+        if grp.size == 0:
+            continue
+        g = ids[grp]
+        k, lev = int(slice_[g[0]]), int(level[g[0]])
+        wx, wv = wx0 * 0.5 ** lev, wv0 * 0.5 ** lev
+        x0 = x_lo + ix[g] * wx
+        v0 = v_lo + iv[g] * wv
+        c0, s0 = math.cos(params.omega * k * dt), math.sin(params.omega * k * dt)
+        for p0 in range(0, g.size, nb_chunk):
+            sl = grp[p0:p0 + nb_chunk]
+            nb = sl.size
+            X = np.empty(nb * per)
+            V = np.empty(nb * per)
+            U = np.empty(nb * per)
+            _fill_box_samples(x0[p0:p0 + nb], v0[p0:p0 + nb], wx, wv, S, levels, X, V, U)
+            kernel(X, V, np.full(X.size, c0), np.full(X.size, s0), U, h, substeps, P, pm, qm)
+            r = np.empty((nb, 4))
+            rw = np.empty((nb, 4))
+            f = np.empty(nb, dtype=np.bool_)
+            L = np.empty((nb, 2, 4))
+            _enclose_rects(X, V, nb, S, C, wx / S, wv / S, su, safety, chord, r, rw, f, L)
+            rect[sl], raw[sl], finite[sl], lip[sl] = r, rw, f, L
+    return rect, raw, finite, lip
+
+
+def _node_targets(target_boxes, ids, slice_, level, ix, iv, dom, base):
+    """The target test of nodes ``ids`` (edges widened by ``EDGE_EPS`` of their own width, as
+    `_targets`)."""
+    x_lo, x_hi, v_lo, v_hi = dom
+    wx0, wv0 = (x_hi - x_lo) / base[0], (v_hi - v_lo) / base[1]
+    out = np.empty(ids.size, dtype=np.bool_)
+    ks = slice_[ids]
+    for k in np.unique(ks):
+        sel = np.flatnonzero(ks == k)
+        g = ids[sel]
+        s = 0.5 ** level[g].astype(np.float64)
+        wx, wv = wx0 * s, wv0 * s
+        xlo = x_lo + ix[g] * wx
+        xhi = x_lo + (ix[g] + 1) * wx
+        vlo = v_lo + iv[g] * wv
+        vhi = v_lo + (iv[g] + 1) * wv
+        e = EDGE_EPS
+        t = np.asarray(target_boxes(xlo - e * wx, xhi + e * wx, vlo - e * wv, vhi + e * wv, int(k)))
+        if t.dtype != np.bool_:
+            raise TypeError(f"target_boxes must return a bool array, got dtype {t.dtype} at slice {k}")
+        try:
+            out[sel] = np.broadcast_to(t, (g.size,))
+        except ValueError:
+            raise ValueError(f"target_boxes returned shape {t.shape} at slice {k}; it must broadcast "
+                             f"to the boxes' shape {(g.size,)}") from None
+    return out
+
+
+def _new_nodes(tree, parents):
+    """Geometry of the four children of each of ``parents`` (ids consecutive from the tree's
+    size): returns ``(slice_, level, ix, iv)`` of the children, parent-major, ``2*ca + cb``."""
+    ca = np.tile(np.array([0, 0, 1, 1]), parents.size)
+    cb = np.tile(np.array([0, 1, 0, 1]), parents.size)
+    p = np.repeat(parents, 4)
+    return (tree["slice_"][p], (tree["level"][p] + 1).astype(np.int32),
+            (2 * tree["ix"][p] + ca).astype(np.int32), (2 * tree["iv"][p] + cb).astype(np.int32))
+
+
+def adaptive_lower_bound(params, u_max, target_boxes, *, domain, queries, boxes=(101, 101),
+                         control_steps_per_period=20, substeps=10, horizon_steps,
+                         state_samples=3, control_samples=3, safety=2.0,
+                         control_margin="lipschitz", max_leaves=2_000_000, max_depth=4,
+                         slack=1, patience=2, max_rounds=40, progress=False) -> AdaptiveBoundTable:
+    """`graph_lower_bound` with adaptive subdivision near the bound's optimal paths from some
+    query states (GAIO-style: Dellnitz & Junge; Junge & Osinga 2004; Gruene & Junge 2005).
+
+    Start: the uniform base grid ``boxes`` at every slice, enclosed and solved exactly as
+    `graph_lower_bound` (same samples, margins and edges: the same bound). Then, per round:
+
+    1. for each query ``(x, v, k)`` with bound ``b`` (control steps), mark every leaf box that
+       lies on a graph path of at most ``b + slack`` edges from the query's box to a target box
+       (or out of the domain): the boxes where the bound's (near-)optimal paths run;
+    2. split each marked leaf (coarsest first, while the leaves stay within ``max_leaves``) into
+       its four quarters, unless it is at ``max_depth`` or a target box all of whose quarters
+       meet the target; each quarter gets its own enclosure (the same sampled construction and
+       margins at its own size), **intersected with its parent's** (both hold the quarter's
+       image under the assumption; the parent's is the larger set), and its own target test;
+    3. recompute the shortest paths; an enclosure has an edge to every leaf, of whatever size,
+       that meets it (quadtree search), and to "outside" where it leaves the domain.
+
+    It stops when every query's bound exceeds the horizon, at ``max_leaves``, ``max_rounds``,
+    when nothing is left to split, or when the smallest query bound has not risen for
+    ``patience`` rounds.
+
+    Why it stays a lower bound, and never falls. Every leaf is a box with its own enclosure of
+    its image under every ``|u| <= u_max`` (the one measured assumption of the module
+    docstring, now also at the smaller sizes), so the argument of `graph_lower_bound` holds at
+    every round. A quarter's enclosure lies in its parent's and a quarter meets the target only
+    if its parent does, so a path in the refined graph, read through the parents, is a path of
+    the same length in the previous graph: the bound at every state is non-decreasing from
+    round to round (exactly, by construction). The exception, reported in ``violations``: a
+    quarter whose sampled images (true images) leave the parent's enclosure proves that
+    enclosure wrong; the quarter then keeps its own enclosure and the monotonicity is not
+    claimed for it.
+
+    Parameters
+    ----------
+    params, u_max, target_boxes, domain, control_steps_per_period, substeps, horizon_steps,
+    state_samples, control_samples, safety, control_margin :
+        As `graph_lower_bound` (``target_boxes`` is called with 1-D edge arrays, one entry
+        per box, and must return a bool array of their shape).
+    queries : array_like (q, 3)
+        States ``(x, v, k)`` (``k`` the phase slice, an integer) whose optimal paths the
+        refinement follows; inside the domain.
+    boxes : (n0x, n0v)
+        The base grid (default 101 x 101).
+    max_leaves : int
+        Budget of leaf boxes over all slices.
+    max_depth : int
+        Most halvings of a base box (0 to 12).
+    slack : int
+        Paths up to ``slack`` control steps longer than the query's bound are followed too.
+    patience : int
+        Rounds without a rise of the smallest query bound before it stops.
+    max_rounds : int
+    progress : bool
+        Print a line per round.
+
+    Returns
+    -------
+    AdaptiveBoundTable
+
+    Raises
+    ------
+    TypeError, ValueError
+        As `graph_lower_bound`, and for queries outside the domain or a budget out of range.
+    """
+    params, u_max, dom, bx, M, substeps, H, S, C, safety, dt, h = _check(
+        params, u_max, domain, boxes, control_steps_per_period, substeps, horizon_steps,
+        state_samples, control_samples, safety, target_boxes)
+    chord = _check_margin(control_margin, C)
+    max_leaves = check_int("max_leaves", max_leaves, low=1, high=10**8)
+    max_depth = check_int("max_depth", max_depth, low=0, high=12)
+    slack = check_int("slack", slack, low=0, high=10**6)
+    patience = check_int("patience", patience, low=1, high=10**6)
+    max_rounds = check_int("max_rounds", max_rounds, low=0, high=10**6)
+    try:
+        q = np.array(queries, dtype=np.float64).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise ValueError(f"queries={queries!r} must be states (x, v, k), shape (q, 3)") from None
+    x_lo, x_hi, v_lo, v_hi = dom
+    if q.shape[0] == 0 or not np.all(np.isfinite(q)) or np.any(q[:, 2] != np.round(q[:, 2])) or not np.all(
+            (q[:, 0] >= x_lo) & (q[:, 0] <= x_hi) & (q[:, 1] >= v_lo) & (q[:, 1] <= v_hi)):
+        raise ValueError(f"queries={queries!r}: need at least one state (x, v, k), finite, inside the "
+                         f"domain {dom}, k an integer slice")
+    n0x, n0v = bx
+    wx0, wv0 = (x_hi - x_lo) / n0x, (v_hi - v_lo) / n0v
+    geo = (n0x, n0v, x_lo, v_lo, wx0, wv0)
+    t_start = time.perf_counter()
+    # the base grid: roots k*n0x*n0v + a*n0v + b
+    N = M * n0x * n0v
+    ids = np.arange(N)
+    tree = {"slice_": (ids // (n0x * n0v)).astype(np.int32), "level": np.zeros(N, np.int32),
+            "ix": ((ids // n0v) % n0x).astype(np.int32), "iv": (ids % n0v).astype(np.int32),
+            "child": np.full(N, -1, np.int64)}
+    rect, raw, finite, lip = _enclose_nodes(params, u_max, ids, tree["slice_"], tree["level"], tree["ix"],
+                                            tree["iv"], dom, bx, M, substeps, S, C, safety, chord, dt, h)
+    inside = finite & (rect[:, 0] >= x_lo) & (rect[:, 1] <= x_hi) & (rect[:, 2] >= v_lo) & (rect[:, 3] <= v_hi)
+    tree.update(rect=rect, outside=~inside, finite=finite,
+                target=_node_targets(target_boxes, ids, tree["slice_"], tree["level"], tree["ix"],
+                                     tree["iv"], dom, bx))
+    lip_max = lip[inside].max(axis=0) if inside.any() else np.zeros((2, 4))
+    qk = (q[:, 2].astype(np.int64) % M)
+    cap = H + 1
+    rounds, violations, best, stale, stop = [], 0, -1, 0, ""
+    split = {"enclosures": time.perf_counter() - t_start, "sweeps": 0.0, "paths": 0.0}
+    while True:
+        order = np.argsort(tree["slice_"], kind="stable")
+        start = np.searchsorted(tree["slice_"][order], np.arange(M + 1)).astype(np.int64)
+        leaf = tree["child"] < 0
+        d = np.where(tree["target"] & leaf, 0, cap).astype(np.int32)
+        t_b = time.perf_counter()
+        passes = _bellman_tree(order, start, M, *geo, tree["level"], tree["ix"], tree["iv"],
+                               tree["child"], tree["rect"], tree["outside"], tree["target"],
+                               np.int32(cap), d)
+        split["sweeps"] += time.perf_counter() - t_b
+        qleaf = np.empty(q.shape[0], dtype=np.int64)
+        _locate_many(q[:, 0], q[:, 1], qk, *geo, tree["level"], tree["ix"], tree["iv"], tree["child"], qleaf)
+        steps = d[qleaf]
+        lev_max = int(tree["level"][leaf].max())
+        rounds.append({"leaves": int(leaf.sum()), "finest": (wx0 * 0.5 ** lev_max, wv0 * 0.5 ** lev_max),
+                       "steps": steps.tolist(), "passes": int(passes),
+                       "seconds": time.perf_counter() - t_start, "new": 0, "split": dict(split)})
+        if progress:
+            print(f"adaptive_lower_bound: round {len(rounds) - 1}: {rounds[-1]['leaves']} leaves, bound "
+                  f"{steps.tolist()} steps, {passes} passes ({rounds[-1]['seconds']:.1f} s)", flush=True)
+        if np.all(steps >= cap):
+            stop = "every query beyond the horizon"
+            break
+        if steps.min() > best:
+            best, stale = int(steps.min()), 0
+        else:
+            stale += 1
+            if stale >= patience:
+                stop = f"no rise for {patience} rounds"
+                break
+        if len(rounds) > max_rounds:
+            stop = "max_rounds"
+            break
+        t_p = time.perf_counter()
+        mark = np.zeros(d.size, dtype=np.bool_)
+        for i in range(q.shape[0]):
+            if steps[i] < cap:
+                _near_optimal(qleaf[i:i + 1], int(min(steps[i] + slack, cap - 1)), M, *geo, tree["slice_"],
+                              tree["level"], tree["ix"], tree["iv"], tree["child"], tree["rect"],
+                              tree["outside"], tree["target"], d, mark)
+        split["paths"] += time.perf_counter() - t_p
+        cand = np.flatnonzero(mark & leaf & (tree["level"] < max_depth))
+        cand = cand[np.argsort(tree["level"][cand], kind="stable")]
+        room = (max_leaves - int(leaf.sum())) // 3
+        if room <= 0:
+            stop = "max_leaves"
+            break
+        cand = cand[:room]
+        if cand.size == 0:
+            stop = "nothing left to split (max_depth)"
+            break
+        # the quarters: targets first (a target box whose quarters all meet the target stays whole)
+        c_sl, c_lev, c_ix, c_iv = _new_nodes(tree, cand)
+        n_old = tree["child"].size
+        c_ids = n_old + np.arange(4 * cand.size)
+        tmp = {k: np.concatenate([tree[k], v]) for k, v in
+               (("slice_", c_sl), ("level", c_lev), ("ix", c_ix), ("iv", c_iv))}
+        c_t = _node_targets(target_boxes, c_ids, tmp["slice_"], tmp["level"], tmp["ix"], tmp["iv"], dom, bx)
+        keep = ~(tree["target"][cand] & c_t.reshape(-1, 4).all(axis=1))
+        if not keep.any():
+            stop = "nothing left to split (only target boxes inside the target)"
+            break
+        cand = cand[keep]
+        k4 = np.repeat(keep, 4)
+        c_sl, c_lev, c_ix, c_iv, c_t = c_sl[k4], c_lev[k4], c_ix[k4], c_iv[k4], c_t[k4]
+        c_ids = n_old + np.arange(4 * cand.size)
+        for k, v in (("slice_", c_sl), ("level", c_lev), ("ix", c_ix), ("iv", c_iv)):
+            tree[k] = np.concatenate([tree[k], v])
+        t_e = time.perf_counter()
+        r, rw, fin, L = _enclose_nodes(params, u_max, c_ids, tree["slice_"], tree["level"], tree["ix"],
+                                       tree["iv"], dom, bx, M, substeps, S, C, safety, chord, dt, h)
+        par = np.repeat(cand, 4)
+        pr = tree["rect"][par]
+        pfin = tree["finite"][par]
+        viol = pfin & fin & ((rw[:, 0] < pr[:, 0]) | (rw[:, 1] > pr[:, 1]) |
+                             (rw[:, 2] < pr[:, 2]) | (rw[:, 3] > pr[:, 3]))
+        violations += int(viol.sum())
+        split["enclosures"] += time.perf_counter() - t_e
+        both = pfin & fin & ~viol
+        r[both, 0] = np.maximum(r[both, 0], pr[both, 0])
+        r[both, 1] = np.minimum(r[both, 1], pr[both, 1])
+        r[both, 2] = np.maximum(r[both, 2], pr[both, 2])
+        r[both, 3] = np.minimum(r[both, 3], pr[both, 3])
+        ins = fin & (r[:, 0] >= x_lo) & (r[:, 1] <= x_hi) & (r[:, 2] >= v_lo) & (r[:, 3] <= v_hi)
+        if ins.any():
+            lip_max = np.maximum(lip_max, L[ins].max(axis=0))
+        tree["child"][cand] = n_old + 4 * np.arange(cand.size)
+        tree["child"] = np.concatenate([tree["child"], np.full(c_ids.size, -1, np.int64)])
+        tree["rect"] = np.concatenate([tree["rect"], r])
+        tree["outside"] = np.concatenate([tree["outside"], ~ins])
+        tree["finite"] = np.concatenate([tree["finite"], fin])
+        tree["target"] = np.concatenate([tree["target"], c_t])
+        rounds[-1]["new"] = int(cand.size)
+    return AdaptiveBoundTable(
+        slice_=tree["slice_"], level=tree["level"], ix=tree["ix"], iv=tree["iv"], child=tree["child"],
+        rect=tree["rect"], outside=tree["outside"], target=tree["target"], d=d, domain=dom, base=bx,
+        control_steps_per_period=M, substeps=substeps, dt=dt, horizon_steps=H, u_max=u_max,
+        safety=safety, control_margin=control_margin, state_samples=S, control_samples=C,
+        max_depth=max_depth, queries=q, rounds=rounds, violations=violations, lipschitz=lip_max,
+        stop=stop, params=params)

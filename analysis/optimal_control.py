@@ -940,22 +940,28 @@ class LowerBound:
         t = self.table
         k = int(slice_of(phase, t.control_steps_per_period))
         ax = axes(ax, figsize=(6.4, 5.0))
-        vals = np.where(t.steps[k] > t.horizon_steps, np.nan, t.steps[k] / t.control_steps_per_period)
-        im = ax.imshow(vals.T, origin="lower", aspect="auto", cmap="viridis",
-                       extent=(t.x_edges[0], t.x_edges[-1], t.v_edges[0], t.v_edges[-1]))
+        if hasattr(t, "image"):   # adaptive boxes: read on a raster
+            steps, extent = t.image(k)
+            what = f"{t.leaves} adaptive boxes ({t.base[0]}x{t.base[1]} base)"
+        else:
+            steps, extent = t.steps[k], (t.x_edges[0], t.x_edges[-1], t.v_edges[0], t.v_edges[-1])
+            what = f"{t.boxes[0]}x{t.boxes[1]} boxes"
+        vals = np.where(steps > t.horizon_steps, np.nan, steps / t.control_steps_per_period)
+        im = ax.imshow(vals.T, origin="lower", aspect="auto", cmap="viridis", extent=extent)
         ax.figure.colorbar(im, ax=ax, label="certified lower bound (forcing periods)")
         ax.set_xlabel("x")
         ax.set_ylabel("v")
         ax.set_title(f"lower bound: {_target_name(self.target)}, u_max = {self.u_max:g}, "
-                     f"{t.boxes[0]}x{t.boxes[1]} boxes, phase {phase:.3g}", fontsize=9)
+                     f"{what}, phase {phase:.3g}", fontsize=9)
         return ax.figure
 
 
 def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, domain=None,
                 horizon_periods: float = 50.0, control_steps_per_period: int = 20,
                 substeps: int = 10, state_samples: int = 3, control_samples: int = 3,
-                safety: float = 2.0, control_margin: str = "chord",
-                progress: bool = False) -> LowerBound:
+                safety: float = 2.0, control_margin: str = "chord", refine_at=None,
+                max_boxes: int = 2_000_000, max_depth: int = 5, path_slack: int = 1,
+                patience: int = 3, progress: bool = False) -> LowerBound:
     """A certified lower bound on the minimum time to ``target`` on the env's control grid.
 
     Set-oriented (Junge & Osinga 2004; Gruene & Junge 2005): the domain is cut into boxes, each
@@ -979,8 +985,23 @@ def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, do
     state_samples, control_samples, safety, control_margin :
         See `analysis._lower_bound.graph_lower_bound` (``control_margin="lipschitz"``: the
         plain Lipschitz margin, looser).
+    refine_at : array_like of (x, v) or (x, v, phase), optional
+        None (default): the uniform ``boxes`` grid. Else adaptive subdivision (GAIO-style,
+        `analysis._lower_bound.adaptive_lower_bound`): ``boxes`` is the base grid (101 is a good
+        start), and the boxes on the bound's near-optimal paths from these states are quartered,
+        round after round, each quarter with its own enclosure (the same sampled construction
+        and the same one assumption, at its own size) intersected with its parent's. The bound
+        is valid at every state and every round, and never falls from round to round; it is
+        tightest at and near these states (``phase`` in radians, default 0, read at the nearest
+        slice as `slice_of`).
+    max_boxes, max_depth, path_slack, patience :
+        With ``refine_at``: the budget of leaf boxes over all phase slices, the most halvings of a
+        base box, the paths followed (up to ``path_slack`` control steps longer than the bound),
+        and the rounds without a rise before it stops (``max_leaves``, ``max_depth``, ``slack``
+        and ``patience`` of `analysis._lower_bound.adaptive_lower_bound`). The rounds are in
+        ``LowerBound.table.rounds``.
     """
-    from ._lower_bound import graph_lower_bound
+    from ._lower_bound import adaptive_lower_bound, graph_lower_bound
 
     target = _check_target(target)
     cg = _control_grid(params, u_max, (-1.0, 1.0), control_steps_per_period, substeps)
@@ -996,9 +1017,25 @@ def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, do
     def target_boxes(xlo, xhi, vlo, vhi, k):
         return entry.box_mask(cg.params, xlo, xhi, vlo, vhi, np.full(np.shape(xlo), k), M)
 
-    table = graph_lower_bound(cg.params, cg.u_max, target_boxes, domain=domain, boxes=bx,
-                              control_steps_per_period=M, substeps=cg.substeps,
-                              horizon_steps=horizon, state_samples=state_samples,
-                              control_samples=control_samples, safety=safety,
-                              control_margin=control_margin, progress=progress)
+    kw = dict(domain=domain, boxes=bx, control_steps_per_period=M, substeps=cg.substeps,
+              horizon_steps=horizon, state_samples=state_samples, control_samples=control_samples,
+              safety=safety, control_margin=control_margin, progress=progress)
+    if refine_at is None:
+        table = graph_lower_bound(cg.params, cg.u_max, target_boxes, **kw)
+    else:
+        try:
+            pts = np.array(refine_at, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"refine_at={refine_at!r} must be states (x, v) or (x, v, phase)") from None
+        pts = pts.reshape(1, -1) if pts.ndim == 1 else pts
+        if pts.ndim != 2 or pts.shape[1] not in (2, 3) or pts.shape[0] == 0:
+            raise ValueError(f"refine_at={refine_at!r} must be states (x, v) or (x, v, phase), "
+                             f"shape (n, 2) or (n, 3)")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError(f"refine_at={refine_at!r} must be finite")
+        phase = pts[:, 2] if pts.shape[1] == 3 else np.zeros(pts.shape[0])
+        queries = np.column_stack([pts[:, 0], pts[:, 1], slice_of(phase, M)])
+        table = adaptive_lower_bound(cg.params, cg.u_max, target_boxes, queries=queries,
+                                     max_leaves=max_boxes, max_depth=max_depth, slack=path_slack,
+                                     patience=patience, **kw)
     return LowerBound(table, entry, cg.u_max, float(hp))

@@ -1,6 +1,7 @@
 """The certified box-graph lower bound (analysis._lower_bound): closed-form minimum times, the
 enclosure assumption by dense sampling, soundness against concrete controls on the real system,
-the monotonicity that holds exactly, and argument checks. Coarse grids: seconds each."""
+the monotonicity that holds exactly, and argument checks; the same for the adaptive subdivision
+(adaptive_lower_bound, lower_bound(refine_at=...)). Coarse grids: seconds each."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ import pytest
 
 from dwo_env import dynamics
 from dwo_env.params import OscillatorParams
-from analysis._lower_bound import EDGE_EPS, graph_lower_bound, slice_enclosures
-from analysis.optimal_control import Well
+from analysis._lower_bound import EDGE_EPS, adaptive_lower_bound, graph_lower_bound, slice_enclosures
+from analysis.optimal_control import Well, energy_floor, lower_bound
 
 DOUBLE_INTEGRATOR = dict(alpha=0.0, delta=0.0, gamma=0.0, mu=0.0)
 
@@ -160,16 +161,25 @@ def test_harmonic_oscillator_bounded_force():
 
 
 # ------------------------------------------------------------------ the assumption, by dense sampling
-@pytest.mark.parametrize("k, margin, S, C, u_max", [
-    (0, "lipschitz", 3, 3, 0.1), (7, "lipschitz", 2, 2, 0.1), (0, "chord", 3, 3, 0.1),
-    (7, "chord", 3, 3, 0.1), (13, "chord", 2, 5, 0.1), (3, "chord", 3, 3, 0.05)])
-def test_enclosures_hold_dense_images(k, margin, S, C, u_max):
+@pytest.mark.parametrize("k, margin, S, C, u_max, n", [
+    (0, "lipschitz", 3, 3, 0.1, 41), (7, "lipschitz", 2, 2, 0.1, 41), (0, "chord", 3, 3, 0.1, 41),
+    (7, "chord", 3, 3, 0.1, 41), (13, "chord", 2, 5, 0.1, 41), (3, "chord", 3, 3, 0.05, 41),
+    (5, "chord", 3, 3, 0.05, 1616), (11, "chord", 3, 3, 0.1, 3232), (2, "chord", 3, 3, 0.02, 3232)])
+def test_enclosures_hold_dense_images(k, margin, S, C, u_max, n):
     """Random states in boxes and random u: every image lies in its box's enclosure. The boxes:
     random ones, the band around v = 0 (where p = 0.5 damping makes the map Hoelder only), and
-    those with the largest measured constants of the margin (steepest, most curved in u)."""
+    those with the largest measured constants of the margin (steepest, most curved in u). The
+    fine sizes are the adaptive quarters' (a 101 base at depth 4 and 5: 1616 and 3232 boxes
+    across the domain), tested on a window of 61 x 61 such boxes around the left well's
+    natural orbit at v = 0, where the adaptive bound refines."""
     P = OscillatorParams(mu=0.05)
-    nx = nv = 41
-    dom = (-1.8, 1.8, -1.5, 1.5)
+    if n == 41:
+        nx = nv = n
+        dom = (-1.8, 1.8, -1.5, 1.5)
+    else:
+        nx = nv = 61
+        wx, wv = 3.6 / n, 3.0 / n
+        dom = (-0.9 - 30.5 * wx, -0.9 + 30.5 * wx, -30.5 * wv, 30.5 * wv)
     rect, outside, lip, box = slice_enclosures(P, u_max, k, domain=dom, boxes=(nx, nv), state_samples=S,
                                                control_samples=C, control_margin=margin)
     rng = np.random.default_rng(5 + k)
@@ -179,7 +189,7 @@ def test_enclosures_hold_dense_images(k, margin, S, C, u_max):
         (rng.integers(0, nx, 200), np.full(200, nv // 2)), (nx, nv))] + worst)
     i, j = np.unravel_index(flat, (nx, nv))
     nb, per = flat.size, 60
-    wx, wv = 3.6 / nx, 3.0 / nv
+    wx, wv = (dom[1] - dom[0]) / nx, (dom[3] - dom[2]) / nv
     fx, fv = rng.random((nb, per)), rng.random((nb, per))
     fx[:, :4] = [0, 0, 1, 1]   # the box's corners
     fv[:, :4] = [0, 1, 0, 1]
@@ -364,3 +374,197 @@ def test_refuses_params_and_long_step():
     with pytest.raises(ValueError, match="too long"):
         graph_lower_bound(OscillatorParams(), 0.1, half_plane(1.0), domain=(-1, 1, -1, 1),
                           boxes=(5, 5), horizon_steps=2, control_steps_per_period=2, substeps=1)
+
+
+# ------------------------------------------------------------------ adaptive subdivision
+def _raster(dom, n=157):
+    x = np.linspace(dom[0] + 1e-6, dom[1] - 1e-6, n)
+    v = np.linspace(dom[2] + 1e-6, dom[3] - 1e-6, n + 2)
+    return np.meshgrid(x, v, indexing="ij")
+
+
+def test_adaptive_round_zero_is_the_uniform_bound():
+    """Before any split the adaptive graph is the uniform one: same samples, margins and edges
+    (the quadtree search finds exactly the boxes of the index rectangle), so the same bound."""
+    P = OscillatorParams(mu=0.05)
+    dom = (-1.8, 1.8, -1.5, 1.5)
+    kw = dict(domain=dom, boxes=(31, 27), horizon_steps=60, control_margin="chord")
+    B = graph_lower_bound(P, 0.1, right_well(P), **kw)
+    A = adaptive_lower_bound(P, 0.1, right_well(P), queries=[(-0.64, 0.0, 0)], max_rounds=0, **kw)
+    X, V = _raster(dom)
+    for k in (0, 9, 19):
+        np.testing.assert_array_equal(A.steps_at(X, V, k), B.steps_at(X, V, k))
+    assert A.leaves == 20 * 31 * 27 and A.stop == "max_rounds"
+
+
+@pytest.fixture(scope="module")
+def jump_rounds():
+    """The jump task (mu = 0.05, u_max = 0.1) refined at the left well's bottom and one other
+    state, stopped after 0, 1, ... rounds (the construction is deterministic: each run is the
+    previous one plus a round)."""
+    P = OscillatorParams(mu=0.05)
+    kw = dict(domain=(-1.8, 1.8, -1.5, 1.5), boxes=(31, 31), horizon_steps=100,
+              control_margin="chord", queries=[(-P.well_bottom, 0.0, 0), (-0.3, 0.4, 7)],
+              max_depth=3)
+    return P, [adaptive_lower_bound(P, 0.1, right_well(P), max_rounds=r, **kw) for r in (0, 1, 2, 4, 40)]
+
+
+def test_adaptive_bound_is_monotone_in_the_rounds(jump_rounds):
+    """A quarter's enclosure lies in its parent's (intersected) and meets the target only if
+    the parent does, so refined paths project onto coarser ones: at every state and slice the
+    bound never falls from round to round, and it rises at the queries."""
+    P, tabs = jump_rounds
+    X, V = _raster(tabs[0].domain, 101)
+    for a, b in zip(tabs, tabs[1:]):
+        assert b.violations == 0
+        assert b.leaves >= a.leaves
+        for k in (0, 7, 13):
+            assert np.all(b.steps_at(X, V, k) >= a.steps_at(X, V, k)), k
+    final = tabs[-1]
+    steps = np.array([r["steps"] for r in final.rounds])
+    assert np.all(np.diff(steps, axis=0) >= 0)
+    assert np.all(steps[-1] > steps[0]), steps           # the refinement pays at both queries
+    assert final.stop in ("no rise for 2 rounds", "nothing left to split (max_depth)")
+    assert int(final.level[final.child < 0].max()) == 3
+    # the split boxes are few: far fewer than the uniform grid of the finest size
+    assert final.leaves < 0.25 * 20 * (31 * 8) ** 2
+
+
+def test_adaptive_bound_below_achieved_on_jump_task(jump_rounds):
+    """As `test_bound_below_achieved_on_jump_task`, on the refined graph: along bang-bang energy
+    control and random controls, every visited state's bound is <= the steps it still took."""
+    P, tabs = jump_rounds
+    B = tabs[-1]
+    u_max, M, H = 0.1, 20, 100
+    rng = np.random.default_rng(16)
+    n = 3000
+    x = np.concatenate([-P.well_bottom + rng.uniform(-0.15, 0.15, n // 2), rng.uniform(-1.5, 1.5, n - n // 2)])
+    v = np.concatenate([rng.uniform(-0.15, 0.15, n // 2), rng.uniform(-1.0, 1.0, n - n // 2)])
+    k0 = np.where(np.arange(n) < n // 4, 0, rng.integers(0, M, n))
+    policy = rng.integers(0, 3, n)
+    policy[: n // 2] = 0
+    xs, vs = np.empty((H + 1, n)), np.empty((H + 1, n))
+    xs[0], vs[0] = x, v
+    for t in range(H):
+        u = np.where(policy == 0, u_max * np.sign(v) * np.sign(-x),
+                     np.where(policy == 1, u_max * rng.integers(-1, 2, n), rng.uniform(-u_max, u_max, n)))
+        x, v = env_map(P, x, v, (k0 + t) % M, u)
+        xs[t + 1], vs[t + 1] = x, v
+    inside = (xs > 0) & (P.energy(xs, vs) < 0)
+    reached = inside.any(0)
+    first = inside.argmax(0)
+    assert reached.sum() > 500
+    for t in range(H):
+        m = reached & (first >= t)
+        b = B.steps_at(xs[t, m], vs[t, m], (k0[m] + t) % M)
+        assert np.all(b <= first[m] - t), np.max(b - (first[m] - t))
+    # not idle: at the query the refined bound is above the base one
+    assert B.steps_at(-P.well_bottom, 0.0, 0) > tabs[0].steps_at(-P.well_bottom, 0.0, 0)
+
+
+@pytest.mark.parametrize("margin", ["lipschitz", "chord"])
+def test_adaptive_double_integrator_between_base_and_closed_form(margin):
+    """x'' = u to x >= 1: refined at a few starts, the bound is <= ceil(t*/dt) on sampled starts
+    (closed form), >= the uniform base bound everywhere (monotone), higher at the queries, and
+    at the queries at least the uniform bound of the base's finest size there (25 -> 100 boxes,
+    depth 2: the refined boxes along the optimal paths are that size)."""
+    P = OscillatorParams(**DOUBLE_INTEGRATOR)
+    dom = (-6.0, 2.0, -4.0, 4.0)
+    qx, qv = np.array([-0.9, -0.5, 0.1]), np.array([0.1, -0.3, 0.2])
+    kw = dict(domain=dom, horizon_steps=30, control_margin=margin)
+    A = adaptive_lower_bound(P, 1.0, half_plane(1.0), boxes=(25, 25), max_depth=2,
+                             queries=np.column_stack([qx, qv, np.zeros(3)]), **kw)
+    base = graph_lower_bound(P, 1.0, half_plane(1.0), boxes=(25, 25), **kw)
+    fine = graph_lower_bound(P, 1.0, half_plane(1.0), boxes=(100, 100), **kw)
+    rng = np.random.default_rng(2)
+    x0, v0 = rng.uniform(-1.0, 0.8, 300), rng.uniform(-0.5, 0.5, 300)
+    exact = exact_steps(x0, v0, 1.0, 1.0, A.dt)
+    assert np.all(A.steps_at(x0, v0, 0) <= exact)
+    X, V = _raster(dom)
+    assert np.all(A.steps_at(X, V, 0) >= base.steps_at(X, V, 0))
+    aq = A.steps_at(qx, qv, 0)
+    assert np.all(aq > base.steps_at(qx, qv, 0)), (aq, base.steps_at(qx, qv, 0))
+    assert np.all(aq >= fine.steps_at(qx, qv, 0)), (aq, fine.steps_at(qx, qv, 0))
+    assert np.all(aq <= exact_steps(qx, qv, 1.0, 1.0, A.dt))
+    assert A.violations == 0
+
+
+def test_adaptive_harmonic_oscillator_bounded_force():
+    """x'' + x = u, |u| <= 0.5, x >= 0.5 (closed form as `test_harmonic_oscillator_bounded_force`):
+    refined at sampled starts, the bound stays <= the exact minimum on 400 starts and rises at
+    the queries above the base bound."""
+    P = OscillatorParams(alpha=0.0, delta=1.0, gamma=0.0, mu=0.0)
+    u_max, X = 0.5, 0.5
+    rng = np.random.default_rng(4)
+    x0, v0 = rng.uniform(-0.6, 0.3, 400), rng.uniform(-0.4, 0.4, 400)
+    q = np.column_stack([x0[:4], v0[:4], np.zeros(4)])
+    kw = dict(domain=(-2.0, 2.0, -2.0, 2.0), boxes=(20, 20), horizon_steps=12)
+    A = adaptive_lower_bound(P, u_max, half_plane(X), queries=q, max_depth=3, **kw)
+    base = graph_lower_bound(P, u_max, half_plane(X), **kw)
+    t = np.arange(0, 12) * A.dt
+    xt = (x0[:, None] - u_max) * np.cos(t) + v0[:, None] * np.sin(t) + u_max
+    hit = xt >= X
+    n_star = np.where(hit.any(1), hit.argmax(1), 99)
+    ok = (n_star < 99) & (n_star * A.dt <= math.pi) & ~(np.abs(xt - X).min(1) < 1e-6)
+    assert ok.sum() > 200 and ok[:4].all()
+    b = A.steps_at(x0[ok], v0[ok], 0)
+    assert np.all(b <= n_star[ok])
+    assert np.all(b >= base.steps_at(x0[ok], v0[ok], 0))
+    assert np.sum(A.steps_at(x0[:4], v0[:4], 0)) > np.sum(base.steps_at(x0[:4], v0[:4], 0))
+
+
+def test_adaptive_lower_bound_below_the_dp_policy_in_the_env():
+    """`lower_bound(refine_at=...)`: >= the energy floor, <= the DP policy's achieved first
+    entry into the right well (mu = 0.05, u_max = 0.1) from sampled starts, and above the
+    uniform bound of its base at the refined starts."""
+    from analysis.optimal_control import min_time
+    from dwo_env.vector_env import DoubleWellVectorEnv
+
+    P = OscillatorParams(mu=0.05)
+    rng = np.random.default_rng(7)
+    n = 24
+    x0, v0 = rng.uniform(-1.2, -0.3, n), rng.uniform(-0.5, 0.5, n)
+    vf = min_time(P, 0.1, Well(+1), grid=121, horizon_periods=8)
+    env = DoubleWellVectorEnv(n, task="jump", mu=0.05, u_max=0.1, command_periods=1e6, max_periods=9)
+    obs, _ = env.reset(seed=0, options={"x0": x0, "v0": v0, "t0": np.zeros(n), "target_well": np.ones(n)})
+    first = np.full(n, np.inf)
+    for step in range(1, 161):
+        obs, _, _, _, info = env.step(vf.policy(obs))
+        inside = (np.sign(info["x"]) == 1) & (info["energy"] < 0)
+        first = np.where(np.isinf(first) & inside, step / 20, first)
+    assert np.all(np.isfinite(first))
+    lb = lower_bound(P, 0.1, Well(+1), boxes=31, horizon_periods=8, refine_at=np.column_stack([x0[:3], v0[:3]]),
+                     max_depth=3)
+    uni = lower_bound(P, 0.1, Well(+1), boxes=31, horizon_periods=8)
+    b = lb.periods(x0, v0, 0.0)
+    assert np.all(b <= first), np.max(b - first)
+    assert np.all(b >= energy_floor(P, 0.1, Well(+1), x0, v0))
+    assert np.all(b >= uni.periods(x0, v0, 0.0))
+    assert np.sum(b[:3]) > np.sum(uni.periods(x0[:3], v0[:3], 0.0))
+    assert lb.table.violations == 0
+    lb.plot()   # the adaptive table draws on a raster
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(queries=[(5.0, 0.0, 0)]), "queries"),
+    (dict(queries=[(0.0, 0.0, 0.5)]), "queries"),
+    (dict(queries=np.zeros((0, 3))), "queries"),
+    (dict(queries="left"), "queries"),
+    (dict(max_depth=13), "max_depth"),
+    (dict(max_leaves=0), "max_leaves"),
+    (dict(slack=-1), "slack"),
+    (dict(patience=0), "patience"),
+])
+def test_adaptive_bad_arguments(kw, match):
+    P = OscillatorParams(**DOUBLE_INTEGRATOR)
+    args = dict(params=P, u_max=1.0, target_boxes=half_plane(1.0), domain=(-2.0, 2.0, -2.0, 2.0),
+                boxes=(10, 10), horizon_steps=5, queries=[(0.0, 0.0, 0)])
+    args.update(kw)
+    with pytest.raises((ValueError, TypeError), match=match):
+        adaptive_lower_bound(**args)
+
+
+@pytest.mark.parametrize("refine_at", [[(0.0,)], [(0.0, np.nan)], "here", np.zeros((0, 2))])
+def test_lower_bound_refine_at_checked(refine_at):
+    with pytest.raises(ValueError, match="refine_at"):
+        lower_bound(OscillatorParams(mu=0.05), 0.1, Well(+1), boxes=11, refine_at=refine_at)
