@@ -13,8 +13,12 @@
     over the price of time lam, and ``MinimumTime``), with every suppress policy placed on it;
 (c) pictures of the value function T*(x, v) at phase 0 for both tasks, and of the lower bound;
 (d) the DP policies recomputed at mu in {0.21, 0.25, 0.36}: solve time, capture, switches;
-(e) the lower bound's convergence as the boxes shrink (full and a tight domain), against the DP
-    policy's first entry from the left well's natural orbit.
+(e) the lower bound's convergence as the boxes shrink (full and a tight domain), and round by
+    round of the adaptive subdivision (``--e-adaptive-only``: only those), against the DP policy's
+    first entry from the left well's natural orbit.
+
+``--parts a_search`` reruns only part (a)'s certificate search (the adaptive bound), keeping the
+rest of part (a) from --out's frontier.json.
 
 Every policy of a table is evaluated on the same starts, horizon and metric
 (`agents.evaluate.evaluate`, seed 1000). Writes ``frontier.json``, ``tables.txt`` and the
@@ -37,6 +41,8 @@ LAMS = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
 MU_OTHER = (0.21, 0.25, 0.36)
 #: Smallest u_max the infeasibility search tries.
 SEARCH_FLOOR = 1e-3
+#: Leaf budget of the adaptive lower bound (over the 20 phase slices) in parts (a) and (e).
+ADAPTIVE_BOXES = 1_200_000
 
 
 def _log(msg):
@@ -122,25 +128,69 @@ def part_a(args, out):
             rows.append(row)
             _log(f"jump mu={mu} u_max={u_max}: lb(ref) {row['lb_ref']:.3g}, DP value {row['dp_value_ref']:.3g}, "
                  f"DP met {row['dp_met']:.3f} median {row['dp_switch_median']:.3g}; bound <= achieved: {ok}")
-        # smallest u_max with a switch allowed by the bound within 5 and 50 periods
-        for horizon in (5.0, 50.0):
-            lo, hi = SEARCH_FLOOR, min(umaxes)
-            while lower_bound(P, hi, Well(+1), boxes=151, horizon_periods=horizon
-                              ).periods(x0, v0) > horizon and hi < 1.0:
-                hi *= 2
-            for _ in range(3 if args.quick else 7):
-                mid = math.sqrt(lo * hi)
-                if lower_bound(P, mid, Well(+1), boxes=151, horizon_periods=horizon
-                               ).periods(x0, v0) > horizon:
-                    lo = mid
-                else:
-                    hi = mid
-            smallest[f"mu={mu}, within {horizon:g} periods"] = {"infeasible_below": lo, "allowed_at": hi,
-                                                               "reference": ref}
-            _log(f"jump mu={mu}: the bound forbids a switch within {horizon:g} periods below u_max = {lo:.4g}")
+        smallest.update(certificate_search(P, x0, v0, ref, mu, umaxes, args.quick))
     _plot_a(rows, out)
     return {"rows": rows, "certified_infeasible": smallest, "n": n, "periods": periods,
             "boxes": boxes}
+
+
+def certificate_search(P, x0, v0, ref, mu, umaxes, quick=False):
+    """The smallest u_max at which the adaptive lower bound (refined at the reference state)
+    still allows a switch within 5 and within 50 periods: below it no admissible control
+    switches that fast (certified). One adaptive bound at the search's floor first: if it allows
+    the switch there, there is no certificate at any u_max of the search (the bound there and at
+    the smallest u_max of the table are reported: how far it gets); else a geometric bisection."""
+    from analysis.optimal_control import Well, lower_bound
+
+    kw = dict(boxes=61 if quick else 101, max_depth=3 if quick else 5,
+              max_boxes=300_000 if quick else ADAPTIVE_BOXES, refine_at=[(x0, v0)])
+    out = {}
+    for horizon in (5.0, 50.0):
+        def bound(u):
+            lb = lower_bound(P, u, Well(+1), horizon_periods=horizon, **kw)
+            t = lb.table
+            _log(f"  adaptive bound mu={mu} u_max={u:.4g} (horizon {horizon:g}): {float(lb.periods(x0, v0)):.3g} "
+                 f"periods, {t.leaves} boxes, {t.rounds[-1]['seconds']:.0f} s ({t.stop})")
+            return float(lb.periods(x0, v0)), t.leaves, t.stop
+
+        at_floor, leaves, stop = bound(SEARCH_FLOOR)
+        rec = {"reference": ref, "bound_at_floor": at_floor, "boxes_at_floor": leaves, "stop_at_floor": stop}
+        if at_floor <= horizon:
+            rec.update(infeasible_below=SEARCH_FLOOR, allowed_at=SEARCH_FLOOR)
+            if horizon == 5.0:
+                rec["bound_at_smallest_table_u_max"] = (min(umaxes), bound(min(umaxes))[0])
+        else:
+            lo, hi = SEARCH_FLOOR, min(umaxes)
+            while bound(hi)[0] > horizon and hi < 1.0:
+                lo, hi = hi, hi * 2
+            for _ in range(2 if quick else 4):
+                mid = math.sqrt(lo * hi)
+                if bound(mid)[0] > horizon:
+                    lo = mid
+                else:
+                    hi = mid
+            rec.update(infeasible_below=lo, allowed_at=hi)
+        out[f"mu={mu}, within {horizon:g} periods"] = rec
+        _log(f"jump mu={mu}: the bound forbids a switch within {horizon:g} periods below u_max = "
+             f"{rec['infeasible_below']:.4g} (bound {at_floor:.3g} periods at u_max = {SEARCH_FLOOR:g})")
+    return out
+
+
+def part_a_search(args, out):
+    """Only the certificate search of part (a) (``--parts a_search``), into --out's
+    frontier.json's part a (its other rows kept)."""
+    from dwo_env import OscillatorParams
+
+    path = Path(args.out) / "frontier.json"
+    a = json.loads(path.read_text())["a"]
+    umaxes = (0.05, 0.1) if args.quick else U_MAXES
+    smallest = {}
+    for mu in ((0.05,) if args.quick else MU_JUMP):
+        P = OscillatorParams(mu=mu)
+        x0, v0, ref = reference_state(P)
+        smallest.update(certificate_search(P, x0, v0, ref, mu, umaxes, args.quick))
+    a["certified_infeasible"] = smallest
+    return a
 
 
 def lower_bound_mirror(lb, x, v):
@@ -290,36 +340,73 @@ def part_d(args, out):
     return {"rows": rows, "n": n, "periods": periods}
 
 
+def _dp_first_entry(P, u_max, x0, v0, grid):
+    """The DP policy's first entry (periods) into the right well from ``(x0, v0)`` at phase 0,
+    in the env."""
+    from analysis.optimal_control import Well, min_time
+    from dwo_env.vector_env import DoubleWellVectorEnv
+
+    vf = min_time(P, u_max, Well(+1), grid=grid, horizon_periods=12)
+    env = DoubleWellVectorEnv(1, task="jump", mu=P.mu, u_max=u_max, command_periods=1e6, max_periods=13)
+    obs, _ = env.reset(seed=0, options={"x0": x0, "v0": v0, "t0": 0.0, "target_well": 1.0})
+    for step in range(1, 241):
+        obs, _, _, _, info = env.step(vf.policy(obs))
+        if info["x"][0] > 0 and info["energy"][0] < 0:
+            return step / 20
+    return math.inf
+
+
+def adaptive_rows(P, u_max, x0, v0, first, quick=False):
+    """The adaptive bound's convergence: one row per refinement round (leaves over the 20
+    slices, the finest box, the bound at the reference state, the ratio to the DP entry and the
+    cumulative seconds), from `lower_bound(refine_at=...)` on a 101 base grid, depth 5."""
+    from analysis.optimal_control import Well, energy_floor, lower_bound
+
+    floor = float(energy_floor(P, u_max, Well(+1), x0, v0))
+    lb = lower_bound(P, u_max, Well(+1), boxes=61 if quick else 101, horizon_periods=10,
+                     refine_at=[(x0, v0)], max_depth=3 if quick else 5,
+                     max_boxes=300_000 if quick else ADAPTIVE_BOXES)
+    t = lb.table
+    rows = []
+    for i, r in enumerate(t.rounds):
+        val = max(r["steps"][0] / t.control_steps_per_period, floor)   # as LowerBound.periods
+        rows.append({"u_max": u_max, "round": i, "leaves": r["leaves"], "finest": r["finest"][0],
+                     "lb": val, "dp_entry": first, "ratio": val / first, "seconds": r["seconds"]})
+    _log(f"adaptive bound u_max={u_max}: {rows[-1]['lb']:.3g} periods at {rows[-1]['leaves']} leaves "
+         f"({t.stop}; {t.violations} violations), DP entry {first:.3g}")
+    return rows, {"stop": t.stop, "violations": t.violations, "final_periods": float(lb.periods(x0, v0))}
+
+
 def part_e(args, out):
     """The lower bound from the left well's natural orbit (mu = 0.05) as the boxes shrink, next to
-    the DP policy's first entry into the right well from the same state, in the env."""
-    from analysis.optimal_control import Well, lower_bound, min_time
+    the DP policy's first entry into the right well from the same state, in the env: uniform
+    boxes (full and a tight domain), and adaptive subdivision round by round."""
+    from analysis.optimal_control import Well, lower_bound
     from dwo_env import OscillatorParams
-    from dwo_env.vector_env import DoubleWellVectorEnv
 
     P = OscillatorParams(mu=0.05)
     x0, v0, ref = reference_state(P)
-    rows = []
+    old = {}
+    if args.e_adaptive_only:
+        path = Path(args.out) / "frontier.json"
+        old = json.loads(path.read_text()).get("e", {}) if path.exists() else {}
+    rows = old.get("rows", [])
+    adaptive, info = [], {}
     sizes = (101, 201) if args.quick else (101, 201, 301, 401, 501)
     for u_max in (0.05, 0.1):
-        vf = min_time(P, u_max, Well(+1), grid=args.grid, horizon_periods=12)
-        env = DoubleWellVectorEnv(1, task="jump", mu=P.mu, u_max=u_max, command_periods=1e6, max_periods=13)
-        obs, _ = env.reset(seed=0, options={"x0": x0, "v0": v0, "t0": 0.0, "target_well": 1.0})
-        first = math.inf
-        for step in range(1, 241):
-            obs, _, _, _, info = env.step(vf.policy(obs))
-            if info["x"][0] > 0 and info["energy"][0] < 0:
-                first = step / 20
-                break
-        for domain, name in ((None, "full"), ((-1.3, 1.3, -0.9, 0.9), "tight")):
-            for b in sizes:
-                t0 = time.perf_counter()
-                lb = lower_bound(P, u_max, Well(+1), boxes=b, domain=domain, horizon_periods=10)
-                val = float(lb.periods(x0, v0))
-                rows.append({"u_max": u_max, "domain": name, "boxes": b, "lb": val, "dp_entry": first,
-                             "ratio": val / first, "seconds": time.perf_counter() - t0})
-                _log(f"bound u_max={u_max} {name} {b} boxes: {val:.3g} vs DP entry {first:.3g} periods")
-    return {"rows": rows, "reference": ref}
+        first = _dp_first_entry(P, u_max, x0, v0, args.grid)
+        if not args.e_adaptive_only:
+            for domain, name in ((None, "full"), ((-1.3, 1.3, -0.9, 0.9), "tight")):
+                for b in sizes:
+                    t0 = time.perf_counter()
+                    lb = lower_bound(P, u_max, Well(+1), boxes=b, domain=domain, horizon_periods=10)
+                    val = float(lb.periods(x0, v0))
+                    rows.append({"u_max": u_max, "domain": name, "boxes": b, "lb": val, "dp_entry": first,
+                                 "ratio": val / first, "seconds": time.perf_counter() - t0})
+                    _log(f"bound u_max={u_max} {name} {b} boxes: {val:.3g} vs DP entry {first:.3g} periods")
+        r, info[str(u_max)] = adaptive_rows(P, u_max, x0, v0, first, args.quick)
+        adaptive += r
+    return {"rows": rows, "adaptive": adaptive, "adaptive_info": info, "reference": ref}
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -333,6 +420,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="a smoke run: fewer points, coarser grids")
     ap.add_argument("--grid", type=int, default=301, help="DP grid nodes per side")
     ap.add_argument("--parts", default="a,b,c,d,e", help="which parts to run (comma-separated)")
+    ap.add_argument("--e-adaptive-only", action="store_true", help="part e: keep the uniform rows of "
+                    "--out's frontier.json, recompute the DP entries and the adaptive rounds")
     ap.add_argument("--tables", action="store_true", help="only redraw the figures of parts a and b and rewrite tables.txt from "
                     "--out's frontier.json")
     args = ap.parse_args(argv)
@@ -357,8 +446,9 @@ def main(argv=None):
     result = json.loads(path.read_text()) if path.exists() else {}
     for part in args.parts.split(","):
         t0 = time.perf_counter()
-        result[part] = globals()["part_" + part](args, out)
-        result[part]["seconds"] = time.perf_counter() - t0
+        key = "a" if part == "a_search" else part   # a_search: part a's certificate search only
+        result[key] = globals()["part_" + part](args, out)
+        result[key]["seconds" if key == part else "search_seconds"] = time.perf_counter() - t0
         path.write_text(json.dumps(result, indent=1, default=float))
         _log(f"part {part} done in {time.perf_counter() - t0:.0f} s")
     (out / "tables.txt").write_text(tables(result))
@@ -382,8 +472,13 @@ def tables(result) -> str:
                      "commands; pump/PPO/SAC: met share/median switch time)")
         for k, v in result["a"]["certified_infeasible"].items():
             if v["infeasible_below"] <= SEARCH_FLOOR:
+                far = (f"; the adaptive bound reaches {v['bound_at_floor']:.3g} periods at u_max = "
+                       f"{SEARCH_FLOOR:g}") if "bound_at_floor" in v else ""
+                if "bound_at_smallest_table_u_max" in v:
+                    u, b = v["bound_at_smallest_table_u_max"]
+                    far += f" and {b:.3g} at {u:g}"
                 lines.append(f"  {k}: no certificate: the bound allows the switch at every u_max >= "
-                             f"{SEARCH_FLOOR:g} (the search's floor), from the {v['reference']}")
+                             f"{SEARCH_FLOOR:g} (the search's floor), from the {v['reference']}{far}")
             else:
                 lines.append(f"  {k}: certified infeasible below u_max = {v['infeasible_below']:.4g} "
                              f"(the bound allows it at {v['allowed_at']:.4g}), from the {v['reference']}")
@@ -400,6 +495,15 @@ def tables(result) -> str:
         for r in result["e"]["rows"]:
             lines.append(f"  u_max={r['u_max']:<5} {r['domain']:<5} domain {r['boxes']:>4} boxes: bound {r['lb']:.3g}, "
                          f"DP entry {r['dp_entry']:.3g} periods, ratio {r['ratio']:.2f} ({r['seconds']:.0f} s)")
+    if "e" in result and result["e"].get("adaptive"):
+        lines.append("(e') adaptive subdivision (101 base boxes per axis, depth 5: the boxes on the bound's "
+                     "near-optimal paths quartered each round), round by round")
+        for r in result["e"]["adaptive"]:
+            lines.append(f"  u_max={r['u_max']:<5} round {r['round']:>2}: {r['leaves']:>8} boxes (finest "
+                         f"{r['finest']:.2g}), bound {r['lb']:.3g}, DP entry {r['dp_entry']:.3g} periods, "
+                         f"ratio {r['ratio']:.2f} ({r['seconds']:.0f} s)")
+        for u, v in result["e"]["adaptive_info"].items():
+            lines.append(f"  u_max={u}: stopped: {v['stop']}; enclosure violations {v['violations']}")
     if "d" in result:
         lines.append("(d) DP recomputed at other mu (u_max = 0.1)")
         for r in result["d"]["rows"]:
