@@ -74,6 +74,13 @@ the same way (a child's enclosure inside its parent's, the u_max enclosure insid
 one's), which the margins make typical but not certain: the tests check that premise on every
 node, then the conclusion.
 
+Adaptive subdivision (`adaptive_lower_bound`). The graph's slack is about a box per control
+step; refining everywhere costs the square of the resolution, so the boxes on the bound's
+near-optimal paths from given query states are quartered instead, round after round (GAIO-style),
+each quarter enclosed by the same construction at its own size (so the same one assumption, at
+the quarters' sizes too: the dense-sampling test covers them) and intersected with its parent's
+enclosure. That makes the refined bound non-decreasing at every state, exactly.
+
 Index arithmetic: box ``i`` is ``[x_lo + i*wx, x_lo + (i+1)*wx]``; a point's box is
 ``floor((x - x_lo)/wx)`` (clipped at the closed domain's top edge). An enclosure's index rectangle
 is widened by a relative ``EDGE_EPS`` of a box on each side and the target test sees the box edges
