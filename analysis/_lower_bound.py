@@ -733,9 +733,11 @@ def _locate(x, v, k, n0x, n0v, x_lo, v_lo, wx0, wv0, level, ix, iv, child):
 def _near_optimal(seeds, limit, M, n0x, n0v, x_lo, v_lo, wx0, wv0, slice_, level, ix, iv, child,
                   rect, outside, target, d, mark):
     """Marks every leaf on a graph path of at most ``limit`` edges from a seed leaf to a target
-    (or out of the domain): layer j holds the leaves reached in j edges with ``j + d <= limit``
-    (a leaf off every such path is never entered: the subtree minima prune). Returns the leaves
-    marked."""
+    (or out of the domain): the leaves ``n`` with ``f(n) + d(n) <= limit``, ``f`` the graph
+    distance from the seeds. Breadth first, each leaf expanded once, at ``f``; only leaves with
+    ``j + 1 + d <= limit`` enter layer ``j + 1`` (the subtree minima prune). That misses none:
+    along a shortest path to such a leaf every predecessor ``p`` has ``f(p) + d(p) <=
+    f(p) + 1 + d(next)``, so it is in the set too. Returns the leaves marked."""
     N = d.shape[0]
     stamp = np.full(N, -1, dtype=np.int32)
     cur = np.empty(N, dtype=np.int64)
@@ -775,7 +777,7 @@ def _near_optimal(seeds, limit, M, n0x, n0v, x_lo, v_lo, wx0, wv0, slice_, level
                             continue
                         c = child[m]
                         if c < 0:
-                            if stamp[m] != j + 1:
+                            if stamp[m] < 0:
                                 stamp[m] = j + 1
                                 nxt[nn] = m
                                 nn += 1
