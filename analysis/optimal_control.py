@@ -907,7 +907,8 @@ class LowerBound:
     """A certified lower bound on the minimum time to a target (`lower_bound`).
 
     ``periods(x, v, phase)`` is the larger of the box-graph bound (``table``, a
-    `analysis._lower_bound.BoundTable`) and the `energy_floor`; ``inf`` where the
+    `analysis._lower_bound.BoundTable`, or an `analysis._lower_bound.AdaptiveBoundTable` with
+    ``refine_at``) and the `energy_floor`; ``inf`` where the
     graph proves the target unreachable within ``horizon_periods`` (no admissible control,
     ``|u| <= u_max`` at every instant, gets there sooner), 0 outside the boxes' domain (no claim).
     """
