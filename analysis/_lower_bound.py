@@ -1197,6 +1197,7 @@ def adaptive_lower_bound(params, u_max, target_boxes, *, domain, queries, boxes=
         if room <= 0:
             stop = "max_leaves"
             break
+        cut = cand.size > room
         cand = cand[:room]
         if cand.size == 0:
             stop = "nothing left to split (max_depth)"
@@ -1210,7 +1211,7 @@ def adaptive_lower_bound(params, u_max, target_boxes, *, domain, queries, boxes=
         c_t = _node_targets(target_boxes, c_ids, tmp["slice_"], tmp["level"], tmp["ix"], tmp["iv"], dom, bx)
         keep = ~(tree["target"][cand] & c_t.reshape(-1, 4).all(axis=1))
         if not keep.any():
-            stop = "nothing left to split (only target boxes inside the target)"
+            stop = "max_leaves" if cut else "nothing left to split (only target boxes inside the target)"
             break
         cand = cand[keep]
         k4 = np.repeat(keep, 4)
