@@ -1072,8 +1072,9 @@ def adaptive_lower_bound(params, u_max, target_boxes, *, domain, queries, boxes=
     its image under every ``|u| <= u_max`` (the one measured assumption of the module
     docstring, now also at the smaller sizes), so the argument of `graph_lower_bound` holds at
     every round. A quarter's enclosure lies in its parent's and a quarter meets the target only
-    if its parent does, so a path in the refined graph, read through the parents, is a path of
-    the same length in the previous graph: the bound at every state is non-decreasing from
+    if its parent does (for a target test that is monotone in the box, as an exact one such as
+    ``Well.box_mask`` is), so a path in the refined graph, read through the parents, is a path
+    of the same length in the previous graph: the bound at every state is non-decreasing from
     round to round (exactly, by construction). The exception, reported in ``violations``: a
     quarter whose sampled images (true images) leave the parent's enclosure proves that
     enclosure wrong; the quarter then keeps its own enclosure and the monotonicity is not

@@ -134,7 +134,7 @@ def part_a(args, out):
             "boxes": boxes}
 
 
-def certificate_search(P, x0, v0, ref, mu, umaxes, quick=False):
+def certificate_search(P, x0, v0, ref, mu, umaxes, quick=False, horizons=(5.0, 50.0)):
     """The smallest u_max at which the adaptive lower bound (refined at the reference state)
     still allows a switch within 5 and within 50 periods: below it no admissible control
     switches that fast (certified). One adaptive bound at the search's floor first: if it allows
@@ -145,7 +145,7 @@ def certificate_search(P, x0, v0, ref, mu, umaxes, quick=False):
     kw = dict(boxes=61 if quick else 101, max_depth=3 if quick else 5,
               max_boxes=300_000 if quick else ADAPTIVE_BOXES, refine_at=[(x0, v0)])
     out = {}
-    for horizon in (5.0, 50.0):
+    for horizon in horizons:
         def bound(u):
             lb = lower_bound(P, u, Well(+1), horizon_periods=horizon, **kw)
             t = lb.table
