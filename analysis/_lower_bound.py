@@ -1046,7 +1046,7 @@ def adaptive_lower_bound(params, u_max, target_boxes, *, domain, queries, boxes=
                          control_steps_per_period=20, substeps=10, horizon_steps,
                          state_samples=3, control_samples=3, safety=2.0,
                          control_margin="lipschitz", max_leaves=2_000_000, max_depth=4,
-                         slack=1, patience=2, max_rounds=40, progress=False) -> AdaptiveBoundTable:
+                         slack=1, patience=2, max_rounds=10_000, progress=False) -> AdaptiveBoundTable:
     """`graph_lower_bound` with adaptive subdivision near the bound's optimal paths from some
     query states (GAIO-style: Dellnitz & Junge; Junge & Osinga 2004; Gruene & Junge 2005).
 
@@ -1100,6 +1100,8 @@ def adaptive_lower_bound(params, u_max, target_boxes, *, domain, queries, boxes=
     patience : int
         Rounds without a rise of the smallest query bound before it stops.
     max_rounds : int
+        Most refinement rounds (the budget, the depth or ``patience`` normally stops it first;
+        a long horizon needs many rounds: the bound rises by a step or two per round).
     progress : bool
         Print a line per round.
 
