@@ -171,8 +171,12 @@ def certificate_search(P, x0, v0, ref, mu, umaxes, quick=False, horizons=(5.0, 5
                     hi = mid
             rec.update(infeasible_below=lo, allowed_at=hi)
         out[f"mu={mu}, within {horizon:g} periods"] = rec
-        _log(f"jump mu={mu}: the bound forbids a switch within {horizon:g} periods below u_max = "
-             f"{rec['infeasible_below']:.4g} (bound {at_floor:.3g} periods at u_max = {SEARCH_FLOOR:g})")
+        if rec["infeasible_below"] <= SEARCH_FLOOR:
+            _log(f"jump mu={mu}: no certificate within {horizon:g} periods (the bound is {at_floor:.3g} periods "
+                 f"at u_max = {SEARCH_FLOOR:g})")
+        else:
+            _log(f"jump mu={mu}: the bound forbids a switch within {horizon:g} periods below u_max = "
+                 f"{rec['infeasible_below']:.4g}")
     return out
 
 
