@@ -187,60 +187,112 @@ def _plot_a(rows, out):
     fig.savefig(out / "jump_frontier.png", dpi=120)
 
 
+#: The suppress frontier's locks: the tuned ones (agents/hyperparams/ogy.yml, periodic LQR at
+#: R = 1000) and the fast ones of suppress_fast (R = 0.1: the lock phase from the neighbourhood's
+#: edge to the strict capture tolerance takes ~1 period instead of ~8).
+LOCK_SETS = {"tuned": {"radius": 0.02, "R": 1000.0}, "fast": {"radius": 0.02, "R": 0.1}}
+#: Extra prices of time of the fast-lock frontier (where suppress_fast sits).
+LAMS_FAST = (3e-4, 3e-3, 3e-2)
+
+
 def part_b(args, out):
+    """The suppress frontier for each lock set of `LOCK_SETS` (``MinimumEffort`` over lam and
+    ``MinimumTime``, the DP targeting of the locks' neighbourhoods then the locks), and every
+    suppress policy on the same starts. Both capture rules are reported: the kit's (strobe
+    repeat within 1e-4) and the strict one (1e-5). A frontier whose key (lams, locks, grid, starts)
+    matches ``--out``'s frontier.json is reused, the policies are always re-evaluated."""
     from agents import controllers as C
     from agents.cli import build_policies
     from agents.evaluate import evaluate
+    from agents.pretrained import available
+    from analysis.periodic_orbits import find_periodic_orbits
     from dwo_env import OscillatorParams
 
     P = OscillatorParams(mu=0.24)
     kw = {"mu": 0.24, "u_max": 0.1}
     n, periods = (8, 200) if args.quick else (32, 500)
-    frontier, placed = [], []
-    lams = LAMS[::2] if args.quick else LAMS
-    for lam in lams:
-        ctrl = C.MinimumEffort(P, 0.1, lam, "suppress", grid=args.grid, horizon_periods=60)
-        res = evaluate(ctrl, "suppress", env_kwargs=kw, n=n, periods=periods, lyapunov=False,
-                       name=f"min effort lam={lam:g}")
-        frontier.append({"lam": lam, **_sup(res)})
-        _log(f"suppress frontier lam={lam:g}: {frontier[-1]}")
-    ctrl = C.MinimumTime(P, 0.1, "suppress", grid=args.grid, horizon_periods=30)
-    res = evaluate(ctrl, "suppress", env_kwargs=kw, n=n, periods=periods, lyapunov=False, name="minimum time")
-    frontier.append({"lam": math.inf, **_sup(res)})
+    orbits = find_periodic_orbits(P, 2, steps_per_period=200)
+    old = getattr(args, "_previous", {}).get("b", {})
+    frontiers = {}
+    for name, ls in LOCK_SETS.items():
+        lams = LAMS[::2] if args.quick else LAMS
+        if name == "fast" and not args.quick:
+            lams = tuple(sorted(lams + LAMS_FAST))
+        key = {"lams": list(lams), "locks": ls, "grid": args.grid, "n": n, "periods": periods}
+        prev = old.get("frontiers", {}).get(name, {})
+        if prev.get("key") == key:
+            frontiers[name] = prev
+            _log(f"suppress frontier ({name} locks) reused from frontier.json")
+            continue
+        locks = C.upo_locks(P, 0.1, radius=ls["radius"], R=ls["R"], orbits=orbits)
+        pts = []
+        for lam in list(lams) + [math.inf]:
+            t0 = time.perf_counter()
+            if math.isinf(lam):
+                ctrl = C.MinimumTime(P, 0.1, "suppress", grid=args.grid, horizon_periods=30, locks=locks)
+            else:
+                ctrl = C.MinimumEffort(P, 0.1, lam, "suppress", grid=args.grid, horizon_periods=60,
+                                       locks=locks)
+            solve_s = time.perf_counter() - t0
+            pts.append({"lam": lam, "solve_s": solve_s, **_sup(ctrl, kw, n, periods, f"min effort lam={lam:g}")})
+            _log(f"suppress frontier ({name} locks) lam={lam:g}: {pts[-1]}")
+        frontiers[name] = {"key": key, "points": pts}
+    placed = []
     names = ["zero", "pyragas", "ogy", "ogy-all", "pretrained", "pretrained:suppress_noninvasive"]
-    for label, pol, ekw in build_policies(names, "suppress", kw):
-        res = evaluate(pol, "suppress", env_kwargs=ekw, n=n, periods=periods, lyapunov=False, name=label)
-        placed.append({"policy": label, **_sup(res)})
+    names += [f"pretrained:{a}" for a in ("suppress_fast",) if a in available()]
+    policies = list(build_policies(names, "suppress", kw))
+    fast = C.OGYLock(None, C.upo_locks(P, 0.1, orbits=orbits, **LOCK_SETS["fast"]))
+    policies.insert(4, ("OGY, all 8 UPOs, fast locks (r=0.02, R=0.1)", fast, kw))
+    for label, pol, ekw in policies:
+        placed.append({"policy": label, **_sup(pol, ekw, n, periods, label)})
         _log(f"suppress {label}: {placed[-1]}")
-    _plot_b(frontier, placed, out, n, periods)
-    return {"frontier": frontier, "policies": placed, "n": n, "periods": periods}
+    _plot_b(frontiers, placed, out, n, periods)
+    return {"frontiers": frontiers, "policies": placed, "n": n, "periods": periods}
 
 
-def _sup(res):
-    m = res.metrics
+def _sup(pol, kw, n, periods, name):
+    """The kit's suppress metrics of ``pol`` (`agents.evaluate.evaluate`, seed 1000) and its
+    capture under the strict rule (strobe repeat within 1e-5, |u| <= 1e-4 from then on) on the
+    same rollout starts."""
+    from agents.evaluate import capture_times, evaluate
+    from agents.rollout import rollout
+    from dwo_env.policies import as_policy
+
+    m = evaluate(pol, "suppress", env_kwargs=kw, n=n, periods=periods, lyapunov=False, name=name).metrics
+    rec = rollout(as_policy(pol), {"task": "suppress", **kw}, n_envs=n, periods=periods, seed=1000)
+    u = rec["u"][1:]
+    ct = capture_times(rec["x"], rec["v"], u, int(round(rec["period"] / rec["dt"])), tol=1e-5)
     return {"captured": m["captured"], "capture_time": m["capture_time_median"],
-            "effort": m["effort_median"], "u_rms_steady": m["u_rms_steady_median"]}
+            "captured_strict": float(np.isfinite(ct).mean()), "capture_time_strict": float(np.median(ct)),
+            "effort": m["effort_median"], "u_rms_steady": m["u_rms_steady_median"],
+            "u_abs_tail_max": float(np.abs(u[-100 * int(round(rec["period"] / rec["dt"])):]).max())}
 
 
-def _plot_b(frontier, placed, out, n, periods):
+def _plot_b(frontiers, placed, out, n, periods):
     from analysis._mpl import subplots
 
-    fig, ax = subplots(figsize=(7, 4.8))
-    f = sorted((r for r in frontier if np.isfinite(r["capture_time"])), key=lambda r: r["capture_time"])
-    ax.plot([r["capture_time"] for r in f], [r["effort"] for r in f], "k-o", label="DP frontier (min effort + lam t)")
+    fig, axs = subplots(1, 2, figsize=(13, 5.2))
     floor = 1e-7
-    for j, r in enumerate(placed):
-        e = max(r["effort"], floor)
-        t = r["capture_time"] if np.isfinite(r["capture_time"]) else periods
-        ax.plot([t], [e], marker="s", ls="", color=f"C{j}",
-                label=f"{r['policy']} (captured {r['captured']:.2f})" + (" [effort 0 drawn at 1e-7]" if r["effort"] < floor else "")
-                + (" [never captured: drawn at the horizon]" if not np.isfinite(r["capture_time"]) else ""))
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("median capture time (forcing periods)")
-    ax.set_ylabel("median total effort int u^2 dt")
-    ax.set_title(f"suppress, mu = 0.24, u_max = 0.1: effort-time frontier ({n} starts, {periods} periods)", fontsize=9)
-    ax.legend(fontsize=6)
+    for ax, tk, ck, rule in ((axs[0], "capture_time", "captured", "the kit's rule: strobe repeat within 1e-4"),
+                             (axs[1], "capture_time_strict", "captured_strict", "strict rule: within 1e-5")):
+        for (name, fr), style in zip(frontiers.items(), ("k--o", "k-o")):
+            ls = LOCK_SETS.get(name, {})
+            f = sorted((r for r in fr["points"] if np.isfinite(r[tk])), key=lambda r: r[tk])
+            ax.plot([r[tk] for r in f], [r["effort"] for r in f], style, ms=4,
+                    label=f"DP frontier, {name} locks (R={ls.get('R', '?'):g}): min effort + lam t")
+        for j, r in enumerate(placed):
+            e = max(r["effort"], floor)
+            t = r[tk] if np.isfinite(r[tk]) else periods
+            ax.plot([t], [e], marker="s", ls="", color=f"C{j}",
+                    label=f"{r['policy']} (captured {r[ck]:.2f})" + (" [effort 0 drawn at 1e-7]" if r["effort"] < floor else "")
+                    + (" [never captured: drawn at the horizon]" if not np.isfinite(r[tk]) else ""))
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("median capture time (forcing periods)")
+        ax.set_ylabel("median total effort int u^2 dt")
+        ax.set_title(f"suppress, mu = 0.24, u_max = 0.1 ({n} starts, {periods} periods)\n"
+                     f"capture: {rule}, |u| <= 1e-4 from then on", fontsize=9)
+        ax.legend(fontsize=5.5)
     fig.tight_layout()
     fig.savefig(out / "suppress_frontier.png", dpi=120)
 
@@ -341,7 +393,7 @@ def main(argv=None):
         if "a" in result:
             _plot_a(result["a"]["rows"], Path(args.out))
         if "b" in result:
-            _plot_b(result["b"]["frontier"], result["b"]["policies"], Path(args.out), result["b"]["n"],
+            _plot_b(result["b"]["frontiers"], result["b"]["policies"], Path(args.out), result["b"]["n"],
                     result["b"]["periods"])
         (Path(args.out) / "tables.txt").write_text(tables(result))
         print(tables(result))
@@ -355,6 +407,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     path = out / "frontier.json"
     result = json.loads(path.read_text()) if path.exists() else {}
+    args._previous = result  # part b reuses a frontier whose key matches
     for part in args.parts.split(","):
         t0 = time.perf_counter()
         result[part] = globals()["part_" + part](args, out)
@@ -388,13 +441,20 @@ def tables(result) -> str:
                 lines.append(f"  {k}: certified infeasible below u_max = {v['infeasible_below']:.4g} "
                              f"(the bound allows it at {v['allowed_at']:.4g}), from the {v['reference']}")
     if "b" in result:
-        lines.append("(b) suppress, mu = 0.24, u_max = 0.1: capture time (median periods) and effort (median int u^2 dt)")
-        for r in result["b"]["frontier"]:
-            lines.append(f"  DP lam={r['lam']:<8g} captured {r['captured']:.2f} time {r['capture_time']:>6.3g} "
-                         f"effort {r['effort']:.3g} steady u_rms {r['u_rms_steady']:.2g}")
+        lines.append("(b) suppress, mu = 0.24, u_max = 0.1: captured share, median capture time (periods) under "
+                     "the kit's rule (1e-4) / the strict rule (1e-5), median effort int u^2 dt")
+        for name, fr in result["b"]["frontiers"].items():
+            ls = LOCK_SETS.get(name, {})
+            lines.append(f"  DP frontier with the {name} locks (OGY on the 8 UPOs of period <= 2, r = "
+                         f"{ls.get('radius', '?')}, R = {ls.get('R', '?'):g})")
+            for r in fr["points"]:
+                lines.append(f"    DP lam={r['lam']:<8g} captured {r['captured']:.2f}/{r['captured_strict']:.2f} "
+                             f"time {r['capture_time']:>5.3g}/{r['capture_time_strict']:<5.3g} effort {r['effort']:.3g} "
+                             f"steady u_rms {r['u_rms_steady']:.2g}")
         for r in result["b"]["policies"]:
-            lines.append(f"  {r['policy']:<40} captured {r['captured']:.2f} time {r['capture_time']:>6.3g} "
-                         f"effort {r['effort']:.3g} steady u_rms {r['u_rms_steady']:.2g}")
+            lines.append(f"  {r['policy']:<44} captured {r['captured']:.2f}/{r['captured_strict']:.2f} "
+                         f"time {r['capture_time']:>5.3g}/{r['capture_time_strict']:<5.3g} effort {r['effort']:.3g} "
+                         f"steady u_rms {r['u_rms_steady']:.2g}")
     if "e" in result:
         lines.append(f"(e) lower bound vs the DP policy's first entry, from the {result['e']['reference']} (mu = 0.05)")
         for r in result["e"]["rows"]:

@@ -11,11 +11,14 @@
   median switch time, and their ratio).
 * ``suppress_fast`` (task suppress, mu = 0.24, u_max = 0.1): a PPO approach policy fitted by DAgger
   to the approach of the minimum-effort DP controller ([`agents.controllers.MinimumEffort`][agents.controllers.MinimumEffort]
-  at the price of time ``--teacher-weight``) with the same OGY locks (the tuned OGY on every UPO
-  of period <= 2, [`agents.noninvasive.tuned_ogy`][agents.noninvasive.tuned_ogy] ``"all_upos"``); deployed as
-  [`agents.noninvasive.build_agent`][agents.noninvasive.build_agent] (the locks act inside their neighbourhoods, so the
-  force vanishes after capture). Placed on the effort-capture-time frontier, computed here on the
-  same starts with ``MinimumEffort`` at ``--frontier-weights`` and ``MinimumTime``.
+  at the price of time ``--teacher-weight``) with OGY locks on every UPO of period <= 2
+  ([`agents.controllers.upo_locks`][agents.controllers.upo_locks] at ``--lock-radius`` and ``--lock-R``; the default
+  ``R = 0.1`` makes the lock phase ~1 period instead of the tuned R = 1000's ~8, see
+  `FAST_LOCKS`); deployed as [`agents.noninvasive.build_agent`][agents.noninvasive.build_agent] (the locks act inside their
+  neighbourhoods, so the force vanishes after capture). Placed on the effort-capture-time
+  frontier, computed here on the same starts with ``MinimumEffort`` at ``--frontier-weights`` and
+  ``MinimumTime`` and the same locks (``scripts/package_suppress_fast.py`` ships it, measured
+  against the published frontier of ``scripts/optimal_frontier.py`` part b).
 
 Each agent's folder ``OUT/{name}/`` gets ``model.zip`` (``PPO.load``), ``config.json`` (env_kwargs,
 method, teacher, DAgger history and data sizes, seeds, wall times; for suppress_fast the locks'
@@ -44,7 +47,11 @@ import numpy as np
 AGENTS = ("jump_small_force", "suppress_fast", "shipped_jump")
 JUMP_KW = {"mu": 0.05, "u_max": 0.05}
 SUPPRESS_KW = {"mu": 0.24, "u_max": 0.1}
-FRONTIER_WEIGHTS = (1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+FRONTIER_WEIGHTS = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+#: The locks of suppress_fast: OGY on every UPO of period <= 2 with fast gains (periodic LQR at
+#: R = 0.1: closed-loop multipliers <= 7e-4 per period, against 0.41 at the tuned R = 1000), so
+#: the lock phase from the neighbourhood's edge to the strict 1e-5 tolerance takes ~1 period.
+FAST_LOCKS = {"radius": 0.02, "R": 0.1}
 
 
 def _log(msg):
@@ -255,14 +262,17 @@ def train_suppress(args, out: Path):
 
     from agents.controllers import MinimumEffort, MinimumTime, OGYLock
     from agents.imitation import dagger, make_student, point_reflection
-    from agents.noninvasive import build_agent, lock_spec, tuned_ogy
+    from agents.noninvasive import build_agent, lock_spec, tuned_ogy, upo_locks
 
     torch.set_num_threads(1)
     run = out / args.suppress_name
     run.mkdir(parents=True, exist_ok=True)
     P = OscillatorParams(mu=SUPPRESS_KW["mu"])
     u_max = SUPPRESS_KW["u_max"]
-    locks = tuned_ogy(P, u_max, "all_upos").locks
+    if args.lock_R is None:
+        locks = tuned_ogy(P, u_max, "all_upos").locks
+    else:
+        locks = upo_locks(P, u_max, max_period=2, radius=args.lock_radius, R=args.lock_R)
     spec = lock_spec(locks)
     # the frontier on the evaluation starts (cached: it does not depend on the student)
     fpath = run / "frontier.json"
@@ -292,6 +302,7 @@ def train_suppress(args, out: Path):
     teacher = teachers.get(lam_t) or MinimumEffort(P, u_max, lam_t, "suppress", grid=args.grid,
                                                    horizon_periods=60, locks=locks)
     solve_s = time.perf_counter() - t0
+    dp_ctrl = teacher
     if args.teacher_gate > 0:
         teacher = OGYLock(GatedApproach(teacher, args.teacher_gate), locks)
     lock = OGYLock(None, locks)
@@ -321,9 +332,15 @@ def train_suppress(args, out: Path):
                       rng.uniform(-1.0, 1.0, n))
         return {"x0": x0, "v0": v0}
 
+    costs = None
+    if args.cost_loss:
+        from agents.imitation import dp_costs
+
+        costs = dp_costs(dp_ctrl.value[0])
     res = dagger(teacher, model, train_kw, iterations=args.iterations, n_envs=args.n_envs_suppress,
                  periods=args.periods_suppress, seed=args.seed, mirror=point_reflection,
-                 learner_states=learner_states, reset_options=reset_options if args.near_starts > 0 else None, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                 learner_states=learner_states, reset_options=reset_options if args.near_starts > 0 else None,
+                 costs=costs, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                  progress=not args.no_progress, callback=cb)
     model.save(run / "model.zip")
     from stable_baselines3 import PPO
@@ -356,9 +373,14 @@ def train_suppress(args, out: Path):
            "env_id": "DoubleWell-v0", "env_kwargs": train_kw, "u_max": u_max,
            "reward": "none (imitation, no RL fine-tuning)",
            "method": "DAgger on the approach of the MinimumEffort DP controller (agents.imitation.dagger) "
-                     "with the tuned all-UPO OGY locks; the learner acts only outside the locks' "
-                     "neighbourhoods (those states alone are labelled); every state and its point "
-                     "reflection labelled; deployed as agents.noninvasive.build_agent(model, P, u_max, locks)",
+                     + ("with the tuned all-UPO OGY locks (agents/hyperparams/ogy.yml)" if args.lock_R is None
+                        else f"with OGY locks on the 8 UPOs of period <= 2 at radius {args.lock_radius:g}, "
+                             f"R = {args.lock_R:g} (agents.controllers.upo_locks)")
+                     + "; the learner acts only outside the locks' neighbourhoods (those states alone are "
+                       "labelled); every state and its point reflection labelled; "
+                     + ("the loss: the DP's cost-to-go regret of the student's action (dp_costs)" if args.cost_loss
+                        else "the loss: squared error to the teacher's action, one-sided at the bounds")
+                     + "; no RL fine-tuning; deployed as agents.noninvasive.build_agent(model, P, u_max, locks)",
            "teacher": {"class": "MinimumEffort", "effort_weight": lam_t, "grid": args.grid,
                        "horizon_periods": 60, "solve_s": solve_s, "gate_periods": args.teacher_gate,
                        "gate": "the DP approach where its cost-to-go <= lam * gate_periods * T, u = 0 "
@@ -394,11 +416,20 @@ def main(argv=None):
     ap.add_argument("--periods-jump", type=float, default=40.0, help="jump: periods per DAgger rollout")
     ap.add_argument("--n-envs-suppress", type=int, default=256, help="suppress: envs per DAgger rollout")
     ap.add_argument("--periods-suppress", type=float, default=15.0, help="suppress: periods per DAgger rollout")
-    ap.add_argument("--teacher-weight", type=float, default=3e-2,
+    ap.add_argument("--lock-R", type=float, default=FAST_LOCKS["R"],
+                    help="suppress: the OGY locks' LQR control weight R on every UPO of period <= 2 "
+                         "(agents.controllers.upo_locks); a negative value: the tuned locks of "
+                         "agents/hyperparams/ogy.yml (R = 1000, r = 0.02)")
+    ap.add_argument("--lock-radius", type=float, default=FAST_LOCKS["radius"],
+                    help="suppress: the locks' neighbourhood radius (with --lock-R >= 0)")
+    ap.add_argument("--teacher-weight", type=float, default=1e-4,
                     help="suppress: the MinimumEffort price of time lam of the teacher")
-    ap.add_argument("--teacher-gate", type=float, default=0.5,
+    ap.add_argument("--teacher-gate", type=float, default=0.0,
                     help="suppress: the teacher's DP approach acts only within this many periods' worth "
                          "of cost-to-go (u = 0 elsewhere); 0: everywhere")
+    ap.add_argument("--cost-loss", action="store_true",
+                    help="suppress: fit the DP's cost-to-go regret of the student's action "
+                         "(agents.imitation.dp_costs, AggreVaTe-style) instead of the squared error")
     ap.add_argument("--near-starts", type=float, default=0.0,
                     help="suppress: share of the DAgger rollouts started near an orbit point (phase 0)")
     ap.add_argument("--near-sigma", type=float, default=0.15, help="suppress: spread of those starts")
@@ -412,6 +443,10 @@ def main(argv=None):
     ap.add_argument("--eval-seed", type=int, default=1000, help="evaluation seed (env i: seed + i)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = ap.parse_args(argv)
+    if args.lock_R is not None and args.lock_R < 0:
+        args.lock_R = None
+    elif not (args.lock_radius > 0):
+        ap.error(f"--lock-radius {args.lock_radius!r}: allowed > 0")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if "jump_small_force" in args.agents:
