@@ -277,7 +277,7 @@ def _plot_b(frontiers, placed, out, n, periods):
                              (axs[1], "capture_time_strict", "captured_strict", "strict rule: within 1e-5")):
         for (name, fr), style in zip(frontiers.items(), ("k--o", "k-o")):
             ls = LOCK_SETS.get(name, {})
-            f = sorted((r for r in fr["points"] if np.isfinite(r[tk])), key=lambda r: r[tk])
+            f = sorted((r for r in fr["points"] if np.isfinite(r[tk])), key=lambda r: -r["lam"])  # the sweep
             ax.plot([r[tk] for r in f], [r["effort"] for r in f], style, ms=4,
                     label=f"DP frontier, {name} locks (R={ls.get('R', '?'):g}): min effort + lam t")
         for j, r in enumerate(placed):

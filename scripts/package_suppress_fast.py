@@ -8,7 +8,7 @@
 [`agents.controllers.build_agent`][agents.controllers.build_agent]) is evaluated by [`agents.evaluate.evaluate`][agents.evaluate.evaluate] on the
 kit's protocol (32 starts, 500 periods, seed 1000) and under the strict capture rule on the same
 starts; its distance to the frontier is taken against the published frontier of part (b) of
-``scripts/optimal_frontier.py`` (``--frontier``: its ``frontier.json``, the fast locks' sweep),
+``scripts/optimal_frontier.py`` (``--frontier``: its ``frontier.json``, both lock sets' sweeps together),
 the staircase rule of ``train_frontier_agents.frontier_effort``. Nothing is written unless every
 target of the issue is met (``--force`` writes anyway, for a look at the card).
 """
@@ -29,14 +29,15 @@ OUT = ROOT / "agents" / "pretrained"
 NAME = "suppress_fast"
 
 
-def frontier_points(path: Path, locks: str = "fast") -> list[dict]:
-    """The frontier of part (b) (``frontier.json``) as ``train_frontier_agents.frontier_effort``
-    reads it."""
+def frontier_points(path: Path) -> list[dict]:
+    """The frontier of part (b) (``frontier.json``), every lock set's sweep together (the best
+    DP point at each time is the lower envelope of them all), as
+    ``train_frontier_agents.frontier_effort`` reads it."""
     b = json.loads(Path(path).read_text())["b"]
-    return [{"effort_weight": p["lam"], "capture_time_strict_median": p["capture_time_strict"],
+    return [{"locks": name, "effort_weight": p["lam"], "capture_time_strict_median": p["capture_time_strict"],
              "captured_strict": p["captured_strict"], "capture_time_median": p["capture_time"],
              "captured": p["captured"], "effort_median": p["effort"]}
-            for p in b["frontiers"][locks]["points"]]
+            for name, fr in b["frontiers"].items() for p in fr["points"]]
 
 
 def main(argv=None):
@@ -89,8 +90,8 @@ def main(argv=None):
     teacher = cfg["teacher"]
     per_start = {k: [float(x) if math.isfinite(x) else None for x in np.asarray(v, dtype=float)]
                  for k, v in res.per_ic.items() if np.ndim(v) == 1 and len(v) == 32}
-    frontier_rows = sorted(pts, key=lambda p: -p["effort_weight"] if math.isfinite(p["effort_weight"]) else -1e99)
-    lines = [f"| {p['effort_weight']:g} | {p['captured_strict']:.2f} | {p['capture_time_strict_median']:g} | "
+    frontier_rows = sorted(pts, key=lambda p: (p["locks"], -p["effort_weight"]))
+    lines = [f"| {p['locks']} | {p['effort_weight']:g} | {p['captured_strict']:.2f} | {p['capture_time_strict_median']:g} | "
              f"{p['capture_time_median']:g} | {p['effort_median']:.3g} |" for p in frontier_rows]
     history = (f"Imitation of the DP, no RL: DAgger (agents.imitation.dagger, {cfg['dagger']['iterations']} "
                f"iterations of {cfg['dagger']['n_envs']} envs x {cfg['dagger']['periods']:g} periods; the first "
@@ -115,7 +116,7 @@ def main(argv=None):
                                        for k, v in res.metrics.items()},
                            "per_start": per_start},
             "frontier": {"evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000},
-                         "agent": m, "source": f"{args.frontier} (part b, the fast locks' sweep)",
+                         "agent": m, "source": f"{args.frontier} (part b: the sweeps of both lock sets together)",
                          "rule": "strict capture (strobe repeat within 1e-5, |u| <= 1e-4 from then on); "
                                  "frontier effort at time t: the least median effort of a frontier point "
                                  "with strict median capture time <= t (staircase), and linear in t "
@@ -142,12 +143,12 @@ def main(argv=None):
             f"same 32 starts: captured {m['captured_strict']:.2f}, median capture time {t:g} periods "
             f"({m['capture_time_median']:g} under the kit's 1e-4 rule), median effort "
             f"{m['effort_median']:.3g}, max |u| over the last 100 periods {m['u_abs_steady_max']:.1e}. "
-            f"The frontier (part b of `scripts/optimal_frontier.py`: `MinimumEffort` swept over lam with "
-            f"the same locks, and `MinimumTime`) spends {stair:.3g} at that time (the cheapest DP point "
+            f"The frontier (part b of `scripts/optimal_frontier.py`: `MinimumEffort` swept over lam, and "
+            f"`MinimumTime`, with the agent's fast locks and with the tuned ones) spends {stair:.3g} at that time (the cheapest DP point "
             f"no slower): the agent spends **{ratio:.2f}x** (target <= 1.25), {ratio_i:.2f}x against the "
             f"frontier interpolated in time. The frontier:", "",
-            "| lam | captured (strict) | median time, strict | median time, 1e-4 | effort |",
-            "|---|---|---|---|---|", *lines, "",
+            "| locks | lam | captured (strict) | median time, strict | median time, 1e-4 | effort |",
+            "|---|---|---|---|---|---|", *lines, "",
             "## How it was obtained", "", history, ""]
     (OUT / f"{NAME}.md").write_text("\n".join(card))
     write_card(NAME, meta, model, directory=OUT)

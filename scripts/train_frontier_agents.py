@@ -336,7 +336,16 @@ def train_suppress(args, out: Path):
     if args.cost_loss:
         from agents.imitation import dp_costs
 
-        costs = dp_costs(dp_ctrl.value[0])
+        raw = dp_costs(dp_ctrl.value[0])
+
+        def costs(obs):
+            """The DP's lookahead costs; a level that cannot reach within the DP's horizon (inf)
+            costs the row's largest finite cost, a row without one gives no gradient (zeros)."""
+            lv, q = raw(obs)
+            fin = np.isfinite(q)
+            top = np.where(fin, q, -np.inf).max(1, keepdims=True)
+            q = np.where(fin, q, np.where(np.isfinite(top), top, 0.0))
+            return lv, q
     res = dagger(teacher, model, train_kw, iterations=args.iterations, n_envs=args.n_envs_suppress,
                  periods=args.periods_suppress, seed=args.seed, mirror=point_reflection,
                  learner_states=learner_states, reset_options=reset_options if args.near_starts > 0 else None,
