@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from .env import DoubleWellEnv
 from .render import TRAIL_LENGTH, PhasePlaneRenderer
+from .settings import check_actions
 
 __all__ = ["DoubleWellSB3VecEnv"]
 
@@ -164,7 +165,8 @@ class DoubleWellSB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions):
-        self._actions = actions  # checked by the batched env's step
+        # refused here, where the caller passed them (the batched env's step checks them again)
+        self._actions = check_actions(actions, self.num_envs)
 
     def step_wait(self):
         obs, r, term, trunc, infos = self.venv.step(self._actions)

@@ -27,7 +27,7 @@ from .validation import check_number, check_positive
 __all__ = ["EnvSettings", "make_settings", "DEFAULT_STEPS", "check_physics", "check_action",
            "melnikov_info", "RANDOMIZABLE", "MAX_STEP_COUNT", "MAX_PER_PERIOD", "MAX_WEIGHT",
            "MAX_BOUND", "SCALE_LIMIT", "DEPTH_LIMIT", "SettingsAttributes", "SETTING_ATTRIBUTES",
-           "as_real_array"]
+           "as_real_array", "check_actions"]
 
 _RESET_OPTIONS = ("x0", "v0", "t0", "target_well")
 
@@ -557,3 +557,19 @@ for _name in SETTING_ATTRIBUTES:
 for _name in FIELDS:
     setattr(SettingsAttributes, _name, _field_property(_name))
 del _name
+
+
+def check_actions(actions, num_envs: int) -> np.ndarray:
+    """The ``(num_envs, 1)`` float64 actions of a vector-env step (clipping is the kernel's).
+
+    A real array (int or float dtype) of shape ``(num_envs, 1)`` or ``(num_envs,)``; a bool,
+    complex, string or object array raises ``TypeError``, another shape ``ValueError`` (the
+    non-finite check is the step's).
+    """
+    arr = actions if type(actions) is np.ndarray and actions.dtype.kind in "iuf" else \
+        as_real_array(actions, "actions", f"actions must be a real array of shape ({num_envs}, 1)")
+    if arr.shape != (num_envs, 1):
+        if arr.shape != (num_envs,):
+            raise ValueError(f"actions must have shape ({num_envs}, 1), got shape {arr.shape}")
+        arr = arr.reshape(num_envs, 1)
+    return np.asarray(arr, dtype=np.float64)

@@ -14,7 +14,7 @@ from gymnasium.vector.utils import batch_space
 from . import core, tasks
 from .params import FIELDS, OscillatorParams
 from .settings import (_RESET_OPTIONS, MAX_STEP_COUNT, PHASE_LIMIT, SettingsAttributes, as_real_array,
-                       make_settings, melnikov_info)
+                       check_actions, make_settings, melnikov_info)
 from .validation import check_number, show
 
 __all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env", "check_actions"]
@@ -410,22 +410,6 @@ def _same(a, b) -> bool:
         return bool(np.all(a == b))
     except Exception:  # noqa: BLE001 (objects without a usable ==)
         return a is b
-
-
-def check_actions(actions, num_envs: int) -> np.ndarray:
-    """The ``(num_envs, 1)`` float64 actions of a vector-env step (clipping is the kernel's).
-
-    A real array (int or float dtype) of shape ``(num_envs, 1)`` or ``(num_envs,)``; a bool,
-    complex, string or object array raises ``TypeError``, another shape ``ValueError`` (the
-    non-finite check is the step's).
-    """
-    arr = actions if type(actions) is np.ndarray and actions.dtype.kind in "iuf" else \
-        as_real_array(actions, "actions", f"actions must be a real array of shape ({num_envs}, 1)")
-    if arr.shape != (num_envs, 1):
-        if arr.shape != (num_envs,):
-            raise ValueError(f"actions must have shape ({num_envs}, 1), got shape {arr.shape}")
-        arr = arr.reshape(num_envs, 1)
-    return np.asarray(arr, dtype=np.float64)
 
 
 def _option_array(options, name, default, idx, N, bound=math.inf, bound_name=None):
