@@ -2,19 +2,25 @@
 # to the env's arguments. agents/train.py reads DoubleWell-v0 for task suppress and
 # DoubleWellJump-v0 for task jump; rl-zoo3 reads this file with
 #   python -m rl_zoo3.train --algo ppo --env DoubleWellJump-v0 --gym-packages dwo_env -conf agents/hyperparams/ppo.yml
-# suppress: chaotic open loop at mu = 0.24; effort_weight 3 and gamma 0.995 found by a small
-# search (effort 0.5: RMS 0.012; 3: 0.0072 at gamma 0.99, 0.0065 at 0.995; 10: no regularization)
+# suppress: chaotic open loop at mu = 0.24; effort_weight 3 found by a small search (effort 0.5:
+# RMS 0.012; 3: 0.0072 at gamma 0.99, 0.0065 at 0.995; 10: no regularization; 16 envs x 512 steps,
+# batch 512, 10 epochs, lr 3e-4, 4e6 steps then).
+# Tuned for wall time on 2 cores (issue 19, benchmarks/bench_train.py): 256 envs x 32 steps, batch
+# 1024, 5 epochs, lr 1e-3 and gamma 0.98 met the criterion (>= 90% regular with RMS u <= 0.01 on the
+# 32 held-out starts) for seeds 0-2 at 1.5e6, 1.5e6 and 1.25e6 steps (judged every 2.5e5); with
+# gamma 0.995 (and 512 x 32, batch 4096, 4 epochs; or 256 x 32, batch 2048, or energy shaping 5)
+# no start was regular by 1.5e6-2e6 steps (seed 0). 2e6 steps: margin past the first pass.
 DoubleWell-v0: &suppress
-  n_envs: 16
-  n_timesteps: !!float 4e6
+  n_envs: 256
+  n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
-  n_steps: 512
-  batch_size: 512
+  n_steps: 32
+  batch_size: 1024
   gae_lambda: 0.95
-  gamma: 0.995
-  n_epochs: 10
+  gamma: 0.98
+  n_epochs: 5
   ent_coef: 0.0
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-3
   clip_range: 0.2
   use_sde: False
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
