@@ -89,7 +89,7 @@ def test_truncated_zip_is_refused(tmp_path):
     d = _copy(tmp_path, "suppress")
     data = (d / "suppress.zip").read_bytes()
     (d / "suppress.zip").write_bytes(data[: len(data) // 2])
-    with pytest.raises(PretrainedError, match=r"'suppress': suppress\.zip has 74439 bytes.*truncated"):
+    with pytest.raises(PretrainedError, match=rf"'suppress': suppress\.zip has {len(data) // 2} bytes.*truncated"):
         pretrained.load("suppress", d)
     # with checksums that match the truncated file SB3's own error is wrapped, naming the agent
     _rerecord_files(d, "suppress")
