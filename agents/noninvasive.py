@@ -35,13 +35,22 @@ from dwo_env import OscillatorParams
 from .controllers import (OGY, OGYLock, build_agent, lock_spec, locks_from_spec,  # noqa: F401
                           tuned_ogy, upo_locks)  # re-exported: they live with the controllers
 
-__all__ = ["upo_locks", "LockedApproach", "train_approach", "build_agent", "lock_spec", "locks_from_spec",
+__all__ = ["upo_locks", "LockedApproach", "train_approach", "APPROACH_PPO", "build_agent", "lock_spec", "locks_from_spec",
            "tuned_ogy"]
 
 #: Training defaults of the shipped agent (see :func:`train_approach`).
 DEFAULTS = dict(mu=0.24, u_max=0.1, radius=0.1, R=1000.0, max_period=2, effort_scale=1e-3,
                 time_weight=0.1, max_periods=50)
 
+
+#: PPO settings of the approach (the shipped agent's card): the suppress entry of
+#: ``agents/hyperparams/ppo.yml`` before issue 19 retuned that entry for the suppress task. With
+#: the retuned entry (256 envs x 32 steps, batch 1024, 5 epochs, lr 1e-3; gamma 0.995 and
+#: log_std_init -4.5 as here) 1.5e6 steps took 199 s instead of 833 s, but the model captured
+#: later (median 27.5 vs 26 periods), with more effort (median 4.7e-5 vs 3.5e-5) and fewer regular
+#: starts (0.94 vs 1.0) on the card's evaluation, so the approach keeps these.
+APPROACH_PPO = dict(n_envs=16, policy="MlpPolicy", n_steps=512, batch_size=512, gae_lambda=0.95, gamma=0.995,
+                    n_epochs=10, ent_coef=0.0, learning_rate=3e-4, clip_range=0.2, use_sde=False)
 
 #: How the shipped agent was obtained (its model card's history).
 HISTORY = ("Six PPO runs over the locks' radius (0.1, 0.05, 0.03, 0.02 twice, 0.015) and the reward "
@@ -105,9 +114,10 @@ def train_approach(*, timesteps: int = 1_000_000, seed: int = 0, out: str = "run
                    radius: float = DEFAULTS["radius"], R: float = DEFAULTS["R"],
                    max_period: int = DEFAULTS["max_period"], effort_scale: float = DEFAULTS["effort_scale"],
                    time_weight: float = DEFAULTS["time_weight"], max_periods: float = DEFAULTS["max_periods"],
-                   log_std_init: float = -2.5, gamma: float = 0.995, progress_bar: bool = True):
-    """Train the approach policy (PPO, the suppress hyperparameters of ``agents/hyperparams/ppo.yml``
-    except ``log_std_init`` and ``gamma``) in [`LockedApproach`][agents.noninvasive.LockedApproach]; returns the run folder
+                   log_std_init: float = -2.5, gamma: float = 0.995, progress_bar: bool = True,
+                   hyperparams: dict | None = None):
+    """Train the approach policy (PPO with `APPROACH_PPO`, updated by ``hyperparams``; ``gamma``
+    and ``log_std_init`` last) in [`LockedApproach`][agents.noninvasive.LockedApproach]; returns the run folder
     (``model.zip``, ``config.json`` with the locks' spec)."""
     import torch
     from stable_baselines3.common.logger import configure
@@ -116,14 +126,14 @@ def train_approach(*, timesteps: int = 1_000_000, seed: int = 0, out: str = "run
     from dwo_env.vector_env import make_sb3_vec_env
 
     from .threads import resolve_torch_threads
-    from .train import load_hyperparams, make_model
+    from .train import make_model
 
     k = resolve_torch_threads()  # the kit's rule (agents.threads): 1 unless told otherwise
     if k is not None:
         torch.set_num_threads(k)
     P = OscillatorParams(mu=mu)
     locks = upo_locks(P, u_max, max_period=max_period, radius=radius, R=R)
-    hp = load_hyperparams("ppo", "suppress")
+    hp = dict(APPROACH_PPO, **(hyperparams or {}))
     hp["gamma"] = gamma
     hp["policy_kwargs"] = f"dict(log_std_init={log_std_init}, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
     env_kwargs = {"task": "suppress", "mu": mu, "u_max": u_max, "max_periods": max_periods}

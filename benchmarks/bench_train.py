@@ -14,10 +14,14 @@ seed 1000, 500 forcing periods, the unshaped task at the training parameters):
   (the mean over starts) at mu = 0.24;
 * jump: at least 95% of the switch commands met within 5 periods at u_max = 0.1;
 * noninvasive (the PPO approach of [`agents.noninvasive`][agents.noninvasive] with its OGY locks, the shipped
-  card's radius and reward): at least 95% of the starts captured.
+  card's radius and reward, PPO with its own settings `agents.noninvasive.APPROACH_PPO`): at least
+  95% of the starts captured. The untrained approach network already meets it (its actions are
+  ~0 at log_std_init -4.5, and the locks on all 8 orbits capture every start within 500 periods
+  on their own, docs/noninvasive.md): its time-to-solution is the setup, a first pass at 0 steps.
 
-The model is judged every ``--check-every`` environment steps (default: an eighth of the run)
-and at the end; the clock stops while it is judged (a cheap screen, 8 starts of 200 periods,
+The model is judged before training (step 0: a criterion that the untrained policy already
+meets shows as a first pass at 0 steps), every ``--check-every`` environment steps (default: an
+eighth of the run) and at the end; the clock stops while it is judged (a cheap screen, 8 starts of 200 periods,
 first; the full judge only when the screen is within reach), so the time is training alone.
 A run trains to its configuration's ``n_timesteps`` (``--stop-at-pass``: to the first pass);
 the table gives the first passing check (steps, seconds) and whether the final model passes,
@@ -105,10 +109,16 @@ def load():
 
 
 def new_config(task):
-    """The tuned configuration of ``agents/hyperparams/ppo.yml`` for ``task``."""
+    """The tuned configuration of ``agents/hyperparams/ppo.yml`` for ``task`` (noninvasive: the
+    approach's own, [`agents.noninvasive.APPROACH_PPO`][agents.noninvasive], with the card's 1.5e6 steps)."""
     from agents.train import load_hyperparams
 
-    return load_hyperparams("ppo", "suppress" if task == "noninvasive" else task)
+    if task == "noninvasive":
+        from agents.noninvasive import APPROACH_PPO
+
+        return dict(copy.deepcopy(APPROACH_PPO), n_timesteps=1.5e6,
+                    env_kwargs=load_hyperparams("ppo", "suppress")["env_kwargs"])
+    return load_hyperparams("ppo", task)
 
 
 def config(task, which):
@@ -168,8 +178,11 @@ def _judge_callback(judge, check_every, t0, stop_at_pass, record):
     class _Cb(BaseCallback):
         def _on_training_start(self):
             self.next = check_every
+            self.check()  # the untrained policy: is the criterion met before any learning?
 
         def _on_step(self):
+            if stop_at_pass and record["first"] is not None:  # passed before training
+                return False
             if self.num_timesteps < self.next:
                 return True
             while self.next <= self.num_timesteps:

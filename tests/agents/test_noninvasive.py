@@ -71,3 +71,13 @@ def test_shipped_noninvasive_agent_loads_as_a_lock_over_the_network():
     u_net = float(np.clip(agent.policy(far)[0, 0], -1, 1))
     a, _ = agent.predict(far[0])
     assert float(a[0]) == pytest.approx(u_net, abs=1e-6)
+
+
+def test_approach_trains_with_the_shipped_cards_ppo_settings():
+    # `python -m agents.noninvasive` (the card's retrain line) must use the card's PPO settings,
+    # whatever the suppress entry of ppo.yml says (issue 19 retuned that entry for the suppress task)
+    from agents import pretrained
+    from agents.noninvasive import APPROACH_PPO
+
+    card = pretrained.card("suppress_noninvasive")["hyperparams"]
+    assert dict(APPROACH_PPO, policy_kwargs=card["policy_kwargs"]) == card
