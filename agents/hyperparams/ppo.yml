@@ -9,7 +9,10 @@
 # 1024, 5 epochs, lr 1e-3 and gamma 0.98 met the criterion (>= 90% regular with RMS u <= 0.01 on the
 # 32 held-out starts) for seeds 0-2 at 1.5e6, 1.5e6 and 1.25e6 steps (judged every 2.5e5); with
 # gamma 0.995 (and 512 x 32, batch 4096, 4 epochs; or 256 x 32, batch 2048, or energy shaping 5)
-# no start was regular by 1.5e6-2e6 steps (seed 0). 2e6 steps: margin past the first pass.
+# no start was regular by 1.5e6-2e6 steps (seed 0); lin_1e-3 missed it for seed 0 by 2e6.
+# bench_train at load ~4: first pass 61.4, 58.2, 47.3 s of training (seeds 0-2), ~25k steps/s; the
+# model after 2e6 steps (more margin for seeds 0 and 1: RMS u 0.0038, 0.0043) passes for seeds 0 and
+# 1 but not 2 (regular 0.75; it passed at 1.25e6): `dwo train --eval-freq 250000` keeps best_model.zip.
 DoubleWell-v0: &suppress
   n_envs: 256
   n_timesteps: !!float 2e6
