@@ -381,6 +381,25 @@ def compare_to_card(card_metrics: dict, new_metrics: dict) -> tuple[list, bool]:
     return rows, ok
 
 
+def _warm_start(card: dict, name: str):
+    """The card's warm-start model (``hyperparams.init_model``, a path from the repository root),
+    checked against the card's ``init_model_sha256``; None when the card has no warm start. A
+    file that is missing or is not the one the agent was trained from is an error (exit 2) that
+    says how to get the original."""
+    init = card["hyperparams"].get("init_model")
+    if init is None:
+        return None
+    path = Path(__file__).resolve().parents[1] / init
+    want = card.get("init_model_sha256")
+    got = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
+    if got is None or (want is not None and got != want):
+        what = "is missing" if got is None else f"has sha256 {got[:16]}..., not the card's {want[:16]}..."
+        raise UsageError(f"{name} was warm-started from {init}, which {what}: restore that file "
+                         f"from the repository's history (git log -- {init}; the card records "
+                         f"sha256 {want}) to reproduce it")
+    return path
+
+
 def cmd_reproduce(args):
     from . import pretrained  # lazy: keeps the CLI's start fast
     from .evaluate import evaluate  # lazy: keeps the CLI's start fast
@@ -415,12 +434,15 @@ def cmd_reproduce(args):
     exact = same_config and steps == int(card["n_timesteps"]) and n == ev["n"] and periods == ev["periods"]
     if not args.run:
         hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
+        init_model = _warm_start(card, args.name)
+        hp.pop("init_model", None)
         print(f"retraining {args.name}: {card['algo'].upper()} task {card['task']}, seed {card['seed']}, "
               f"{steps:,} steps (card: {int(card['n_timesteps']):,}; the card's run took "
               f"{card.get('wall_s', float('nan')):.0f} s)")
         run = train(card["algo"], card["task"], int(card["seed"]), config=hp, timesteps=steps, out=args.out,
                     name=f"reproduce_{args.name}_{time.strftime('%Y%m%d-%H%M%S')}",
-                    progress_bar=not args.no_progress, command="dwo " + " ".join(args._argv))
+                    progress_bar=not args.no_progress, command="dwo " + " ".join(args._argv),
+                    init_model=init_model)
     model = algo_class(card["algo"]).load(run / "model.zip", device="cpu")
     res = evaluate(model, card["task"], env_kwargs=ev["env_kwargs"], name=f"reproduced {args.name}",
                    n=n, periods=periods, transient=args.transient, seed=ev["seed"])

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from agents.cli import compare_to_card, main
+from agents import pretrained
 
 pytest.importorskip("stable_baselines3")
 
@@ -233,7 +234,9 @@ def test_reproduce_quick_check_prints_the_card_beside_the_new_numbers(tmp_path, 
     out = capsys.readouterr().out
     assert rc == 0  # a quick check (fewer steps than the card's): reported, not enforced
     assert "card [95% CI]" in out and "reproduced [95% CI]" in out and "do not apply" in out
-    assert "-304.2 [-351, -258]" in out  # the card's return with its interval (Student t, issue 22)
+    m = pretrained.card("suppress")["evaluation"]["metrics"]
+    # the card's return with its interval (Student t, issue 22), as the card records them
+    assert f"{m['return']:.4g} [{m['return_lo']:.3g}, {m['return_hi']:.3g}]" in out
     (run,) = tmp_path.glob("reproduce_suppress_*")
     assert (run / "reproduce.npz").exists()
     with pytest.raises(SystemExit) as exc:
@@ -248,4 +251,32 @@ def test_reproduce_run_with_another_config_is_only_a_quick_check(tmp_path, capsy
                 hyperparams={"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2})
     assert main(["reproduce", "suppress", "--run", str(run), *_EVAL]) == 0
     out = capsys.readouterr().out
-    assert "was not trained with the card's" in out and "steps 128 vs 4,000,000" in out
+    assert "was not trained with the card's" in out and f"steps 128 vs {int(pretrained.card('suppress')['n_timesteps']):,}" in out
+
+
+def test_reproduce_refuses_a_warm_start_that_is_not_the_cards(capsys):
+    # suppress_dr was warm-started from the suppress agent shipped before suppress was retrained:
+    # its card records that file's sha256, so reproducing it from today's suppress.zip is refused
+    card = pretrained.card("suppress_dr")
+    assert card["hyperparams"]["init_model"] == "agents/pretrained/suppress.zip"
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "suppress_dr", "--steps", "256", "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "warm-started from agents/pretrained/suppress.zip" in err and card["init_model_sha256"] in err
+
+
+def test_reproduce_passes_the_cards_warm_start_to_training(monkeypatch, tmp_path):
+    # jump_sac_hold's warm start (jump_sac.zip) is the file it was trained from: it reaches train()
+    import agents.train
+
+    seen = {}
+
+    def fake_train(*args, init_model=None, **kw):
+        seen["init_model"] = init_model
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(agents.train, "train", fake_train)
+    with pytest.raises(RuntimeError, match="stop"):
+        main(["reproduce", "jump_sac_hold", "--steps", "256", "--no-progress", "--out", str(tmp_path)])
+    assert seen["init_model"].name == "jump_sac.zip" and seen["init_model"].exists()
