@@ -49,6 +49,7 @@ from .selection import MIN_SUCCESS, select_best, selection_key
 from .train import HYPERPARAMS_DIR
 
 __all__ = [
+    "branch_law",
     "Controller",
     "ZeroControl",
     "MelnikovCancellation",
@@ -429,12 +430,18 @@ class OGY(Controller):
     def law(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """``(u, near)``: the control law's force and whether the state is in the orbit's
         neighbourhood (rows of float64 ``obs``). ``u = -K_j dz`` where near (0 where
-        ``saturate="off"`` and ``|u| > u_max``), else 0."""
-        dz, j, b = self.deviation(obs)
-        u = -np.einsum("nd,nd->n", self._K[b, j], dz)
-        near = np.einsum("nd,nd->n", dz, dz) < self.radius ** 2
-        acts = near & (np.abs(u) <= self.u_max) if self.saturate == "off" else near
-        return np.where(acts, u, 0.0), near
+        ``saturate="off"`` and ``|u| > u_max``), else 0 ([`branch_law`][agents.controllers.branch_law]
+        over this orbit's branches)."""
+        return branch_law(obs, self._interval(obs), *self.table(), self.u_max)
+
+    def table(self):
+        """This law's branch table for [`branch_law`][agents.controllers.branch_law]: ``(ref, K,
+        lock, r2, off)``, the orbit's points and gains per branch and control interval
+        ``(period, m, 2)``, and per branch the lock index (0), the squared radius and whether
+        an out-of-range force is switched off."""
+        k = self.orbit.period
+        return (self.ref.reshape(k, self.m, 2), self.K.reshape(k, self.m, 2), np.zeros(k),
+                np.full(k, self.radius ** 2), np.full(k, self.saturate == "off"))
 
     def force(self, obs):
         return self.law(obs)[0]
@@ -507,6 +514,29 @@ class OGY(Controller):
         return (best["controller"], rows) if return_rows else best["controller"]
 
 
+def branch_law(obs, j, ref, K, lock, r2, off, u_max):
+    """The OGY law over a stack of orbit branches: ``(u, near)`` for rows of float64 ``obs`` at
+    control intervals ``j``.
+
+    ``ref, K`` (branches, m, 2): each branch's point and gain at every control interval;
+    ``lock`` (branches,): its lock's index (the priority: the lowest index whose neighbourhood
+    holds the state acts, then its nearest branch); ``r2``: its squared radius; ``off``: whether
+    a force beyond ``u_max`` is switched off (else it is left for the env to clip). ``u = -K_j dz``
+    for the deviation ``dz`` from the acting branch, 0 where no neighbourhood holds the state.
+    One lock's table ([`OGY.table`][agents.controllers.OGY.table]) gives [`OGY.law`][agents.controllers.OGY.law];
+    the stacked tables of several give [`OGYLock.lock_force`][agents.controllers.OGYLock.lock_force].
+    """
+    d = obs[:, None, :2] - ref[:, j, :].transpose(1, 0, 2)          # (n, branches, 2)
+    d2 = np.einsum("nbd,nbd->nb", d, d)
+    key = np.where(d2 < r2, lock + d2 / (2.0 * r2), np.inf)
+    b = np.argmin(key, axis=1)
+    rows = np.arange(len(obs))
+    near = np.isfinite(key[rows, b])
+    u = -np.einsum("nd,nd->n", K[b, j], d[rows, b])
+    u = np.where(off[b] & (np.abs(u) > u_max), 0.0, u)
+    return np.where(near, u, 0.0), near
+
+
 class OGYLock(Controller):
     """A suppress policy combined with OGY locks: inside the neighbourhood of one of the locks'
     orbits that lock's law acts (the first one in ``locks`` whose neighbourhood holds the state),
@@ -526,20 +556,20 @@ class OGYLock(Controller):
 
         self.policy = as_policy(policy)
         self.locks = locks
+        # every lock's branch table stacked (lock index = priority), so one call serves them all
+        tables = [o.table() for o in locks]
+        ref, K, _, r2, off = (np.concatenate([t[i] for t in tables]) for i in range(5))
+        lock = np.concatenate([np.full(o.orbit.period, float(i)) for i, o in enumerate(locks)])
+        self._table = (ref, K, lock, r2, off)
 
     def lock_force(self, obs):
         """``(u, near)``: the acting lock's force and whether any lock's neighbourhood holds the
         state (rows of ``obs``); u = 0 where none does. The acting lock is the first in
         ``locks`` whose neighbourhood holds the state; its force is its own
-        [`OGY.law`][agents.controllers.OGY.law]."""
+        [`OGY.law`][agents.controllers.OGY.law] ([`branch_law`][agents.controllers.branch_law]
+        over every lock's branches at once)."""
         obs = np.asarray(obs, dtype=np.float64)
-        u = np.zeros(len(obs))
-        near = np.zeros(len(obs), dtype=bool)
-        for lock in self.locks:
-            u_i, near_i = lock.law(obs)
-            u = np.where(near_i & ~near, u_i, u)
-            near |= near_i
-        return u, near
+        return branch_law(obs, self.locks[0]._interval(obs), *self._table, self.u_max)
 
     def force(self, obs):
         u_lock, near = self.lock_force(obs)
