@@ -232,6 +232,29 @@ def test_lipschitz_band_at_v_zero_is_mild():
 
 
 # ------------------------------------------------------------------ soundness on the real system
+def _pump_and_random_runs(P, u_max, M, H, n, rng, spread, near_share, k0):
+    """``n`` trajectories of the env map over ``H`` control steps: a share ``near_share`` starts
+    within ``spread`` of the left well's bottom under bang-bang energy control (pump u =
+    u_max*sgn(v) for x < 0, brake u = -u_max*sgn(v) for x > 0), the others anywhere under that
+    control, random levels or uniform random controls. Returns ``xs, vs`` (H + 1, n), the
+    policy codes, ``reached`` (the right well entered) and ``first`` (the step of entry)."""
+    m = int(n * near_share)
+    x = np.concatenate([-P.well_bottom + rng.uniform(-spread, spread, m), rng.uniform(-1.5, 1.5, n - m)])
+    v = np.concatenate([rng.uniform(-spread, spread, m), rng.uniform(-1.0, 1.0, n - m)])
+    k0 = k0(n)
+    policy = rng.integers(0, 3, n)   # 0: pump/brake, 1: random levels, 2: uniform random
+    policy[:m] = 0
+    xs, vs = np.empty((H + 1, n)), np.empty((H + 1, n))
+    xs[0], vs[0] = x, v
+    for t in range(H):
+        u = np.where(policy == 0, u_max * np.sign(v) * np.sign(-x),
+                     np.where(policy == 1, u_max * rng.integers(-1, 2, n), rng.uniform(-u_max, u_max, n)))
+        x, v = env_map(P, x, v, (k0 + t) % M, u)
+        xs[t + 1], vs[t + 1] = x, v
+    inside = (xs > 0) & (P.energy(xs, vs) < 0)
+    return xs, vs, k0, policy, inside.any(0), inside.argmax(0)
+
+
 @pytest.mark.parametrize("margin", ["lipschitz", "chord"])
 def test_bound_below_achieved_on_jump_task(margin):
     """mu = 0.05, u_max = 0.1, target the right well: along trajectories of bang-bang energy
@@ -242,22 +265,8 @@ def test_bound_below_achieved_on_jump_task(margin):
     B = graph_lower_bound(P, u_max, right_well(P), domain=(-1.8, 1.8, -1.5, 1.5), boxes=(61, 61),
                           horizon_steps=H, control_margin=margin)
     rng = np.random.default_rng(6)
-    n = 3000
-    x = np.concatenate([-P.well_bottom + rng.uniform(-0.3, 0.3, n // 3), rng.uniform(-1.5, 1.5, n - n // 3)])
-    v = np.concatenate([rng.uniform(-0.3, 0.3, n // 3), rng.uniform(-1.0, 1.0, n - n // 3)])
-    k0 = rng.integers(0, M, n)
-    policy = rng.integers(0, 3, n)   # 0: pump/brake, 1: random levels, 2: uniform random
-    policy[: n // 3] = 0
-    xs, vs = np.empty((H + 1, n)), np.empty((H + 1, n))
-    xs[0], vs[0] = x, v
-    for t in range(H):
-        u = np.where(policy == 0, u_max * np.sign(v) * np.sign(-x),
-                     np.where(policy == 1, u_max * rng.integers(-1, 2, n), rng.uniform(-u_max, u_max, n)))
-        x, v = env_map(P, x, v, (k0 + t) % M, u)
-        xs[t + 1], vs[t + 1] = x, v
-    inside = (xs > 0) & (P.energy(xs, vs) < 0)
-    reached = inside.any(0)
-    first = inside.argmax(0)
+    xs, vs, k0, policy, reached, first = _pump_and_random_runs(
+        P, u_max, M, H, 3000, rng, 0.3, 1 / 3, lambda n: rng.integers(0, M, n))
     assert reached.sum() > 500 and (reached & (policy == 0) & (first > 20)).sum() > 300
     checked = 0
     for t in range(H):
@@ -436,22 +445,9 @@ def test_adaptive_bound_below_achieved_on_jump_task(jump_rounds):
     B = tabs[-1]
     u_max, M, H = 0.1, 20, 100
     rng = np.random.default_rng(16)
-    n = 3000
-    x = np.concatenate([-P.well_bottom + rng.uniform(-0.15, 0.15, n // 2), rng.uniform(-1.5, 1.5, n - n // 2)])
-    v = np.concatenate([rng.uniform(-0.15, 0.15, n // 2), rng.uniform(-1.0, 1.0, n - n // 2)])
-    k0 = np.where(np.arange(n) < n // 4, 0, rng.integers(0, M, n))
-    policy = rng.integers(0, 3, n)
-    policy[: n // 2] = 0
-    xs, vs = np.empty((H + 1, n)), np.empty((H + 1, n))
-    xs[0], vs[0] = x, v
-    for t in range(H):
-        u = np.where(policy == 0, u_max * np.sign(v) * np.sign(-x),
-                     np.where(policy == 1, u_max * rng.integers(-1, 2, n), rng.uniform(-u_max, u_max, n)))
-        x, v = env_map(P, x, v, (k0 + t) % M, u)
-        xs[t + 1], vs[t + 1] = x, v
-    inside = (xs > 0) & (P.energy(xs, vs) < 0)
-    reached = inside.any(0)
-    first = inside.argmax(0)
+    xs, vs, k0, policy, reached, first = _pump_and_random_runs(
+        P, u_max, M, H, 3000, rng, 0.15, 1 / 2,
+        lambda n: np.where(np.arange(n) < n // 4, 0, rng.integers(0, M, n)))
     assert reached.sum() > 500
     for t in range(H):
         m = reached & (first >= t)
