@@ -18,6 +18,30 @@ except ImportError:  # hypothesis is in the dev extra; test_fuzz.py is skipped w
     pass
 
 
+def pytest_configure(config):
+    """Under pytest-xdist (``make test``: ``-n 2``), warm the numba cache before the workers
+    start: two processes compile the default physics' kernels once (``tests/_warmup.py``)
+    instead of every worker compiling them again. Only the controller does it; a failure or a
+    timeout leaves the workers to compile as before. ``DWO_TEST_WARMUP=0`` turns it off."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    if hasattr(config, "workerinput") or os.environ.get("DWO_TEST_WARMUP") == "0":
+        return
+    if not getattr(config.option, "numprocesses", None):
+        return
+    root = str(Path(__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
+    procs = [subprocess.Popen([sys.executable, "-m", "tests._warmup", str(part)], cwd=root, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for part in (0, 1)]
+    for proc in procs:
+        try:
+            proc.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
 def pytest_collection_modifyitems(config, items):
     if os.environ.get("DWO_EXTENSIVE_TESTS") == "1":
         return
