@@ -31,6 +31,9 @@ def pytest_configure(config):
         return
     if not getattr(config.option, "numprocesses", None):
         return
+    import time
+
+    t0 = time.perf_counter()
     root = str(Path(__file__).resolve().parents[1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
     procs = [subprocess.Popen([sys.executable, "-m", "tests._warmup", str(part)], cwd=root, env=env,
@@ -40,6 +43,16 @@ def pytest_configure(config):
             proc.wait(timeout=600)
         except subprocess.TimeoutExpired:
             proc.kill()
+    config._dwo_warmup = (time.perf_counter() - t0, [p.returncode for p in procs])
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """The warm-up's wall time: it runs before pytest's clock starts, so the summary's time
+    leaves it out."""
+    if hasattr(config, "_dwo_warmup"):
+        wall, rcs = config._dwo_warmup
+        terminalreporter.write_line(f"numba cache warm-up (tests/_warmup.py): {wall:.1f} s before the "
+                                    f"session, exit codes {rcs}; not in the time below")
 
 
 def pytest_collection_modifyitems(config, items):
