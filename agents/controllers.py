@@ -405,6 +405,8 @@ class OGY(Controller):
         k = orbit.period
         self._ref = self.ref.reshape(k, self.m, 2)
         self._K = self.K.reshape(k, self.m, 2)
+        self._table = (self._ref, self._K, np.zeros(k), np.full(k, self.radius ** 2),
+                       np.full(k, saturate == "off"))
 
     def closed_loop_multipliers(self) -> np.ndarray:
         """Eigenvalues of the controlled map over the orbit's period, ``prod_j (A_j - B_j K_j)``."""
@@ -432,16 +434,14 @@ class OGY(Controller):
         neighbourhood (rows of float64 ``obs``). ``u = -K_j dz`` where near (0 where
         ``saturate="off"`` and ``|u| > u_max``), else 0 ([`branch_law`][agents.controllers.branch_law]
         over this orbit's branches)."""
-        return branch_law(obs, self._interval(obs), *self.table(), self.u_max)
+        return branch_law(obs, self._interval(obs), *self._table, self.u_max)
 
     def table(self):
         """This law's branch table for [`branch_law`][agents.controllers.branch_law]: ``(ref, K,
         lock, r2, off)``, the orbit's points and gains per branch and control interval
         ``(period, m, 2)``, and per branch the lock index (0), the squared radius and whether
-        an out-of-range force is switched off."""
-        k = self.orbit.period
-        return (self.ref.reshape(k, self.m, 2), self.K.reshape(k, self.m, 2), np.zeros(k),
-                np.full(k, self.radius ** 2), np.full(k, self.saturate == "off"))
+        an out-of-range force is switched off (built once, at construction)."""
+        return self._table
 
     def force(self, obs):
         return self.law(obs)[0]
