@@ -8,6 +8,7 @@ numba call that integrates the interval for all lanes). Both return an
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -137,16 +138,13 @@ def _actions(policy, obs: np.ndarray) -> np.ndarray:
 
 
 def _diagnostic_task(params: OscillatorParams, control, h: float, nsub: int) -> np.ndarray:
-    """The env's task record for the diagnostics' closed loop: the control settings and the
-    env's reward defaults, the diagnostics' RK4 grid (``h = T/steps_per_period``, ``nsub``
-    substeps per control step), no termination and no truncation."""
+    """The env's task record for the diagnostics' closed loop: the env settings ``control``
+    (control grid, force bound, task, reward defaults) with the run's physics ``params``, the
+    diagnostics' RK4 grid (``h = T/steps_per_period``, ``nsub`` substeps per control step), no
+    termination and no truncation."""
     from dwo_env import core
-    from dwo_env.settings import EnvSettings
 
-    st = EnvSettings(params, task=control.task, u_max=control.u_max,
-                     control_steps_per_period=control.control_steps_per_period, substeps=nsub,
-                     command_periods=control.command_periods, x_bound=control.x_bound,
-                     v_bound=control.v_bound)
+    st = dataclasses.replace(control, params=params, substeps=nsub)
     task = core.task_record(st, terminate=False)
     # T/steps_per_period, as the open-loop lanes (the env's dt/substeps may differ in the last
     # bit, and a closed loop with u = 0 is bitwise the open loop)
@@ -156,9 +154,9 @@ def _diagnostic_task(params: OscillatorParams, control, h: float, nsub: int) -> 
 
 
 def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, transient: int,
-               periods: int, spp: int, policy, control, lyap: bool, d0: float = 1e-4,
-               R: int | None = None, dirc=None, dirs=None, n_strobe: int = 0, nsec: int = 0,
-               frac: float = 0.0, record: bool = False, progress=None,
+               periods: int, spp: int, policy, control, lyap: bool, target_well: float = 1.0,
+               d0: float = 1e-4, R: int | None = None, dirc=None, dirs=None, n_strobe: int = 0,
+               nsec: int = 0, frac: float = 0.0, record: bool = False, progress=None,
                desc: str = "closed loop") -> Run:
     """Closed loop with zero-order hold: the env's step kernel on the references and their
     companions, one Python iteration per control step.
@@ -169,8 +167,11 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     parts, ``terminate = 0``) holds ``u = u_max*clip(a, -1, 1)`` over the
     ``spp/control_steps_per_period`` RK4 steps of the interval, recording sections,
     trajectory and renormalisations. The force statistics read the kernel's clipped actions
-    and forces. ``control`` is a
-    [`analysis.control.ControlSettings`][analysis.control.ControlSettings].
+    and forces. ``control`` is the env's settings
+    ([`dwo_env.settings.EnvSettings`][dwo_env.settings.EnvSettings], from
+    [`analysis.control.closed_loop_settings`][analysis.control.closed_loop_settings]; its
+    ``params`` and ``substeps`` are replaced by the run's) and ``target_well`` the first
+    commanded well (jump: +1 or -1, the env's reset option).
     """
     from dwo_env import core
 
@@ -195,7 +196,7 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
         ds = np.full(N, DEFAULT_DIR) if dirs is None else dirs
         xs0 = np.concatenate([x0, x0 + d0 * dc])
         vs0 = np.concatenate([v0, v0 + d0 * ds])
-    core.reset_rows(state, np.arange(rows), xs0, vs0, 0.0, float(control.target_well),
+    core.reset_rows(state, np.arange(rows), xs0, vs0, 0.0, float(target_well),
                     params.omega)
     handle = core.state_handle(state)
     out = core.new_output(rows, control.task)

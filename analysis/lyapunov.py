@@ -71,7 +71,7 @@ from ._checks import (check_d0, check_float, check_samples, check_schedule, chec
 from ._drivers import run_closed, run_open, warn_non_finite
 from ._results import lane_params, n_logs
 from ._tangent import tangent_run
-from .control import ControlSettings
+from .control import closed_loop_settings
 
 __all__ = [
     "max_lyapunov",
@@ -172,15 +172,15 @@ def _validate(params, transient_periods, periods, steps_per_period, renorm_every
                   f"periods={n}, steps_per_period={spp}, renorm_every={R}, {x0.size} initial "
                   "condition(s)")
     pol = as_policy(policy)
-    control = None
+    control, target = None, 1.0
     if pol is not None:
-        control = ControlSettings.make(control_steps_per_period, u_max, task, task_options)
+        control, target = closed_loop_settings(control_steps_per_period, u_max, task, task_options)
         if spp % control.control_steps_per_period:
             raise ValueError(f"steps_per_period={spp} must be a multiple of control_steps_per_period="
                              f"{control.control_steps_per_period} (whole RK4 steps per control interval)")
     check_stability(params, spp, x0, v0, u_max=control.u_max if control is not None else 0.0)
     d0 = check_d0(d0, DEFAULT_D0_OPEN if pol is None else DEFAULT_D0_CLOSED)
-    return tr, n, spp, R, pol, control, d0, x0, v0
+    return tr, n, spp, R, pol, control, target, d0, x0, v0
 
 
 def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: int, periods: int, *,
@@ -231,7 +231,7 @@ def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: in
     -------
     LyapunovBatch
     """
-    tr, n, spp, R, pol, control, d0, x0, v0 = _validate(
+    tr, n, spp, R, pol, control, target, d0, x0, v0 = _validate(
         params, transient_periods, periods, steps_per_period, renorm_every, policy, d0,
         control_steps_per_period, u_max, task, task_options, x0s, v0s)
     dc, ds = directions(x0.size, seed)
@@ -242,8 +242,8 @@ def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: in
                          desc="max_lyapunov")
     else:
         run = run_closed(params, x0, v0, transient=tr, periods=n, spp=spp, policy=pol,
-                           control=control, lyap=True, d0=d0, R=R, dirc=dc, dirs=ds,
-                           progress=progress, desc="max_lyapunov (closed loop)")
+                           control=control, lyap=True, target_well=target, d0=d0, R=R,
+                           dirc=dc, dirs=ds, progress=progress, desc="max_lyapunov (closed loop)")
     lam = run.lam
     warn_non_finite(run.x + run.v, "trajectories")
     warn_collapsed(lam)

@@ -26,7 +26,7 @@ from ._checks import (check_int, check_params, check_samples, check_schedule, ch
 from ._drivers import run_closed, run_open, warn_non_finite
 from ._mpl import axes
 from ._results import lane_params
-from .control import ControlSettings
+from .control import closed_loop_settings
 
 __all__ = ["poincare_section", "orbit", "Orbit", "PoincareSection"]
 
@@ -100,9 +100,9 @@ def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, p
     check_samples(2 * n * xa.size, "the section", f"periods={n}, {xa.size} initial condition(s)")
     nsec, frac = section_offset(phase, spp)
     pol = as_policy(policy)
-    control = None
+    control, target = None, 1.0
     if pol is not None:
-        control = ControlSettings.make(control_steps_per_period, u_max, task, task_options)
+        control, target = closed_loop_settings(control_steps_per_period, u_max, task, task_options)
     check_stability(params, spp, xa, va, u_max=control.u_max if control is not None else 0.0)
     if pol is None:
         lp = lane_params(params, n=xa.size)
@@ -111,8 +111,9 @@ def poincare_section(params: OscillatorParams, x0, v0, transient_periods: int, p
                          desc="poincare_section")
     else:
         run = run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol,
-                           control=control, lyap=False, n_strobe=n, nsec=nsec, frac=frac,
-                           progress=progress, desc="poincare_section (closed loop)")
+                           control=control, lyap=False, target_well=target, n_strobe=n,
+                           nsec=nsec, frac=frac, progress=progress,
+                           desc="poincare_section (closed loop)")
     warn_non_finite(run.x + run.v, "trajectories")
     if scalar:
         return PoincareSection(run.sx[:, 0].copy(), run.sv[:, 0].copy())
@@ -177,12 +178,12 @@ def orbit(params: OscillatorParams, x0: float, v0: float, transient_periods: int
                   f"periods={n}, steps_per_period={spp}")
     pol = as_policy(policy)
     m = control_steps_per_period
-    control = ControlSettings.make(m, u_max, task, task_options)
+    control, target = closed_loop_settings(m, u_max, task, task_options)
     check_stability(params, spp, xa, va, u_max=control.u_max if pol is not None else 0.0)
     if pol is None and spp % control.control_steps_per_period:
         control = dataclasses.replace(control, control_steps_per_period=1)
     run = run_closed(params, xa, va, transient=tr, periods=n, spp=spp, policy=pol, control=control,
-                       lyap=False, record=True, desc="orbit")
+                       lyap=False, target_well=target, record=True, desc="orbit")
     warn_non_finite(run.x + run.v, "trajectories")
     h = float(run.h[0])
     idx = np.arange(0, n * spp + 1, every)

@@ -121,7 +121,7 @@ from .lyapunov import DEFAULT_D0_CLOSED, DEFAULT_D0_OPEN
 from .map_plot import plot_map
 from .map_store import (MEASURES, STORE_VERSION, BlockGrid, MapStore, StoreDamageError, build_dataset,
                         canon, load_map, params_of)
-from .control import ControlSettings
+from .control import closed_loop_settings, settings_record
 from .runner import connect, run_tasks
 from .zero_one import zero_one_batch
 
@@ -229,7 +229,8 @@ class MapSpec:
     zo_seed: int | None
     zo_tol: float
     policy: object = None
-    control: object = None        # analysis.control.ControlSettings (closed loop)
+    control: object = None        # dwo_env.settings.EnvSettings (closed loop: closed_loop_settings)
+    target_well: float = 1.0      # the closed loop's first commanded well (jump)
     policy_id: object = None      # policy_identity(policy, policy_key): dict or None
 
     @property
@@ -290,7 +291,8 @@ class MapSpec:
             "block_size": self.block_size, "gamma_equals_q": self.gamma_equals_q,
             "zero_one": {"n_c": self.n_c, "seed": self.zo_seed, "tol": self.zo_tol},
             "policy": pol,
-            "control": dataclasses.asdict(self.control) if self.control is not None else None,
+            "control": (settings_record(self.control, self.target_well)
+                        if self.control is not None else None),
         }
 
 
@@ -391,8 +393,8 @@ def _closed_block(spec: MapSpec, lo: int, hi: int, lyap: bool, strobe: bool):
         P = OscillatorParams(**{f: cols[f][i] for f in FIELDS})
         r = run_closed(P, np.array([spec.x0]), np.array([spec.v0]), transient=spec.transient,
                          periods=spec.periods, spp=spec.spp, policy=pol, control=spec.control,
-                         lyap=True, d0=spec.d0, R=spec.R, n_strobe=spec.periods if strobe else 0,
-                         progress=False)
+                         lyap=True, target_well=spec.target_well, d0=spec.d0, R=spec.R,
+                         n_strobe=spec.periods if strobe else 0, progress=False)
         lam[i] = r.lam[0]
         err[i] = r.stderr()[0]
         if strobe:
@@ -478,7 +480,7 @@ def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, st
         check_samples(n * min(bs, n_points), "a block's sections", f"periods={n}, block_size={bs}")
     tol = check_float("zero_one_tol", zero_one_tol)
     zero_one_seed = _check_seed(zero_one_seed)
-    ctl = None
+    ctl, target = None, 1.0
     pid = None
     if closed:
         as_policy(policy)  # validates
@@ -489,7 +491,7 @@ def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, st
                              "store could merge blocks of two different policies: pass "
                              "policy_key='...' (a string that changes whenever the policy does) "
                              "to use store=, or run without a store")
-        ctl = ControlSettings.make(**dict(control or {}))
+        ctl, target = closed_loop_settings(**dict(control or {}))
         if spp % ctl.control_steps_per_period:
             raise ValueError(f"steps_per_period={spp} must be a multiple of control_steps_per_period="
                              f"{ctl.control_steps_per_period} (whole RK4 steps per control interval)")
@@ -502,7 +504,7 @@ def _make_spec(params, axes, measures, *, x0, v0, transient_periods, periods, st
     return MapSpec(params=params, dims=dims, values=values, measures=measures, x0=x0, v0=v0,
                    transient=tr, periods=n, spp=spp, d0=d0, R=R, block_size=bs,
                    gamma_equals_q=gamma_equals_q, n_c=n_c, zo_seed=zero_one_seed, zo_tol=tol,
-                   policy=policy, control=ctl, policy_id=pid)
+                   policy=policy, control=ctl, target_well=target, policy_id=pid)
 
 
 #: Largest ``block_size`` (points per kernel call and zarr chunk).

@@ -239,7 +239,30 @@ def test_bad_policy_output(bad, match):
     ({"steps_per_period": 210}, "steps_per_period"), ({"u_max": -1.0}, "u_max"),
     ({"task": "dance"}, "task"), ({"control_steps_per_period": 0}, "control_steps_per_period"),
     ({"task_options": {"target_well": 2}}, "target_well"), ({"task_options": {"foo": 1}}, "foo"),
+    ({"task_options": {"target_well": True}}, "target_well"),  # refused as the env's reset option
 ])
 def test_bad_closed_loop_settings(kw, match):
     with pytest.raises(ValueError, match=match):
         max_lyapunov(PAPER, 0.45, 0.1, 1, 1, policy=zero_policy, **kw)
+
+
+def test_closed_loop_settings_are_the_env_settings():
+    # one settings concept: the env's EnvSettings, validated by make_settings; the first
+    # commanded well is separate (the env's reset option), and a map's fingerprint keeps its keys
+    import dataclasses
+
+    from analysis.control import closed_loop_settings, settings_record
+    from dwo_env.settings import EnvSettings, make_settings
+
+    st, target = closed_loop_settings(40, 0.05, "jump", {"target_well": -1, "command_periods": 3})
+    assert isinstance(st, EnvSettings) and target == -1.0
+    env = make_settings(task="jump", u_max=0.05, control_steps_per_period=40, command_periods=3,
+                        init_x=0.0, init_v=0.0)
+    assert dataclasses.asdict(st) == dataclasses.asdict(env)
+    assert st.command_steps == 120
+    rec = settings_record(st, target)
+    assert list(rec) == ["control_steps_per_period", "u_max", "task", "target_well",
+                         "command_periods", "x_bound", "v_bound"]
+    assert rec == {"control_steps_per_period": 40, "u_max": 0.05, "task": "jump", "target_well": -1.0,
+                   "command_periods": 3.0, "x_bound": 10.0, "v_bound": 10.0}
+    assert closed_loop_settings()[1] == 1.0
