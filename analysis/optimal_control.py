@@ -84,6 +84,18 @@ VI_TOL = 1e-9
 EFFORT_LEVELS = np.concatenate([[0.0], 2.0 ** -np.arange(8), -(2.0 ** -np.arange(8))])
 #: Levels whose lookahead values are within this of the best are ties (the smallest |u| wins).
 TIE_TOL = 1e-9
+#: A hold time (control steps) at least its cap minus this holds for the whole horizon: the
+#: "holdable" test of a ``Well(sign, hold_periods)`` target (its mask, policy and plot).
+HOLD_CAP_TOL = 1e-9
+#: A predicted minimum time (control steps) at least the cap ``horizon + 1`` minus this is not
+#: reached within the horizon (inf, NaN in plots): half a step, as predictions interpolate nodes.
+TIME_CAP_MARGIN = 0.5
+#: A predicted minimum cost at least ``cap*(1 - COST_CAP_RTOL)`` is not reached (inf, NaN in
+#: plots): the relative rounding of a value that is the cap.
+COST_CAP_RTOL = 1e-12
+#: The horizon in control steps is ``ceil(horizon_periods*M - CEIL_GUARD)``: a product rounded
+#: just past a whole number (``(0.1*3)*20 = 6.000000000000001``) adds no control step.
+CEIL_GUARD = 1e-9
 
 
 class StateGrid(NamedTuple):
@@ -566,7 +578,7 @@ class ValueFunction:
 
     def holdable(self, x, v, k):
         """``hold`` functions: states that can be kept in the set for the whole horizon."""
-        return self.best_level(x, v, k)[1] >= self.cap - 1e-9
+        return self.best_level(x, v, k)[1] >= self.cap - HOLD_CAP_TOL
 
     def best_level(self, x, v, k) -> tuple[np.ndarray, np.ndarray]:
         """``(level index, value)`` per state: the policy's choice and its predicted value
@@ -598,7 +610,7 @@ class ValueFunction:
             out = np.where(inside, 0.0, out)
         elif self.kind == "min_time":
             _, out = self.best_level(x, v, k)
-            out = np.where(out >= self.cap - 0.5, np.inf, out)
+            out = np.where(out >= self.cap - TIME_CAP_MARGIN, np.inf, out)
         else:
             raise TypeError("hold functions measure hold time: use .steps_held")
         return (out / self.control.M).reshape(shape)
@@ -609,7 +621,7 @@ class ValueFunction:
             raise TypeError(f"cost() needs a min_cost value function, this is {self.kind!r}")
         x, v, k, shape = self._points(x, v, phase)
         _, out = self.best_level(x, v, k)
-        return np.where(out >= self.cap * (1 - 1e-12), np.inf, out).reshape(shape)
+        return np.where(out >= self.cap * (1 - COST_CAP_RTOL), np.inf, out).reshape(shape)
 
     def _policy_steps(self, x, v, k, j):
         cg = self.control
@@ -643,10 +655,10 @@ class ValueFunction:
         g = self.grid
         vals = self.values[k].astype(float)
         if self.kind == "min_time":
-            vals = np.where(vals >= self.cap - 0.5, np.nan, vals / self.control.M)
+            vals = np.where(vals >= self.cap - TIME_CAP_MARGIN, np.nan, vals / self.control.M)
             label = "minimum time T* (forcing periods)"
         elif self.kind == "min_cost":
-            vals = np.where(vals >= self.cap * (1 - 1e-12), np.nan, vals)
+            vals = np.where(vals >= self.cap * (1 - COST_CAP_RTOL), np.nan, vals)
             label = "minimum cost (int u^2 dt + lam t)"
         else:
             vals = vals / self.control.M
@@ -662,7 +674,7 @@ class ValueFunction:
         ax.contour(X, V, self.params.energy(X, V), levels=[0.0], colors="w", linewidths=0.8)
         tm = _target_mask(self.target, self.params, g, self.control.M)[k].reshape(g.nx, g.nv)
         if self.hold is not None:
-            tm = tm & (self.hold.values[k] >= self.hold.cap - 1e-9)
+            tm = tm & (self.hold.values[k] >= self.hold.cap - HOLD_CAP_TOL)
         if tm.any():
             ax.contour(X, V, tm.astype(float), levels=[0.5], colors="r", linewidths=1.0)
         ax.set_xlabel("x")
@@ -712,7 +724,7 @@ def _setup(params, u_max, levels, grid, control_steps_per_period, substeps, hori
     cg = _control_grid(params, u_max, levels, control_steps_per_period, substeps)
     grid = default_grid() if grid is None else _check_grid(grid)
     hp = check_positive("horizon_periods", horizon_periods, high=1e4)
-    horizon = max(1, int(math.ceil(hp * cg.M - 1e-9)))
+    horizon = max(1, int(math.ceil(hp * cg.M - CEIL_GUARD)))
     return cg, grid, horizon
 
 
@@ -797,7 +809,7 @@ def min_time(params: OscillatorParams, u_max: float, target, *, grid=None,
         hold = hold_time(cg.params, cg.u_max, target, grid=grid, levels=cg.levels,
                          horizon_periods=target.hold_periods, control_steps_per_period=cg.M,
                          substeps=cg.substeps, _tables_cache=tab)
-        mask &= hold.values.reshape(cg.M, -1) >= hold.cap - 1e-9
+        mask &= hold.values.reshape(cg.M, -1) >= hold.cap - HOLD_CAP_TOL
     cap = float(horizon + 1)
     T = np.full((cg.M, grid.nx * grid.nv), cap)
     stage = np.ones(cg.levels.size)
@@ -1002,7 +1014,7 @@ def lower_bound(params: OscillatorParams, u_max: float, target, *, boxes=301, do
     target = _check_target(target)
     cg = _control_grid(params, u_max, (-1.0, 1.0), control_steps_per_period, substeps)
     hp = check_positive("horizon_periods", horizon_periods, high=1e4)
-    horizon = max(1, int(math.ceil(hp * cg.M - 1e-9)))
+    horizon = max(1, int(math.ceil(hp * cg.M - CEIL_GUARD)))
     if domain is None:
         g = default_grid(3)
         domain = (g.x_lo, g.x_hi, g.v_lo, g.v_hi)
