@@ -447,9 +447,10 @@ class OGY(Controller):
         return self.law(obs)[0]
 
     def near(self, obs) -> np.ndarray:
-        """Rows within the controller's neighbourhood of the orbit (where it acts)."""
-        dz, _, _ = self.deviation(np.asarray(obs, dtype=np.float64))
-        return np.einsum("nd,nd->n", dz, dz) < self.radius ** 2
+        """Rows within the controller's neighbourhood of the orbit (where it acts): the
+        neighbourhood test of [`law`][agents.controllers.OGY.law] (its branch table's squared
+        radius, [`branch_law`][agents.controllers.branch_law]), the one rule."""
+        return self.law(np.asarray(obs, dtype=np.float64))[1]
 
     def describe(self):
         return {"u_max": self.u_max, "period": self.orbit.period, "x0": float(self.orbit.points[0, 0]),

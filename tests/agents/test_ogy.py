@@ -94,6 +94,21 @@ def test_ogy_lock_uses_the_policy_away_from_the_orbit(flip_saddle):
         OGYLock(None, [])
 
 
+def test_ogy_near_is_the_laws_neighbourhood(flip_saddle):
+    """``near`` is the law's test ``|dz|^2 < radius^2`` at the observed phase's interval: just
+    inside the radius (in any direction) near, just outside not, and the law acts exactly there."""
+    ogy = OGY(P, 0.1, flip_saddle, radius=0.1)
+    ang = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+    unit = np.column_stack([np.cos(ang), np.sin(ang)])
+    ref0 = ogy.ref[0]  # the orbit's point at interval 0 (phase 0)
+    inside, outside = _obs(ref0 + 0.099 * unit), _obs(ref0 + 0.101 * unit)
+    assert ogy.near(inside).all() and not ogy.near(outside).any()
+    assert ogy.near(inside.astype(np.float32)).all()  # float32 observations, as the env's
+    assert np.all(ogy.force(outside) == 0.0) and np.all(ogy.force(inside) != 0.0)
+    both = np.vstack([inside, outside])
+    assert np.array_equal(ogy.near(both), ogy.law(both)[1])
+
+
 def test_ogy_input_checks(flip_saddle):
     with pytest.raises(ValueError, match="radius"):
         OGY(P, 0.1, flip_saddle, radius=0.0)
