@@ -4,14 +4,19 @@
 
 [`evaluate`][agents.evaluate.evaluate] runs the policy in closed loop from many initial conditions (the env's reset
 distribution, env i seeded ``seed + i``) over a fixed horizon of forcing periods and returns one
-row of metrics with 95% confidence intervals:
+row of metrics with 95% confidence intervals. Every metric comes from one closed-loop run per
+policy ([`analysis.lyapunov.closed_loop_rollout`][analysis.lyapunov.closed_loop_rollout]): the env's own trajectory of each start
+(bitwise an ``n``-env vector env's rollout), with, for suppress, a companion per start for
+lambda_1 along that same trajectory. Nothing terminates: a start that leaves the observation
+box (the env would end its episode) keeps integrating without the termination penalty and is
+flagged in ``per_ic["left_box"]``.
 
 * ``return``: mean episode return over the horizon (the env's reward);
 * ``u_rms``, ``u_peak``: RMS and peak ``|u|`` over the whole horizon; ``saturation``: fraction of
   steps at which the policy asked for more than ``u_max`` (clipped);
-* ``lambda1``: closed-loop maximal Lyapunov exponent per initial condition
-  ([`analysis.lyapunov.max_lyapunov_batch`][analysis.lyapunov.max_lyapunov_batch], two-trajectory method; the same horizon for all
-  policies: ``transient`` periods then the rest averaged);
+* ``lambda1``: closed-loop maximal Lyapunov exponent per initial condition (two-trajectory
+  method, [`analysis.lyapunov`][analysis.lyapunov]; the same horizon for all policies: ``transient`` periods then the
+  rest averaged);
 * ``K``: 0-1 test for chaos on the stroboscopic series of x after the transient; a series whose
   spread is below ``K_TOL`` (1e-6, relative) counts as constant (K = 0): a feedback policy acts
   on float32 observations, so a stabilised orbit keeps a deterministic jitter of ~1e-9 that the
@@ -42,12 +47,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.lyapunov import max_lyapunov_batch
+from analysis.lyapunov import closed_loop_rollout
 from analysis.zero_one import zero_one_test
 from dwo_env.policies import as_policy
 from dwo_env.settings import make_settings
+from dwo_env.vector_env import DoubleWellVectorEnv
 
-from .rollout import rollout
 from .stats import format_estimate, t_interval, wilson_interval  # wilson_interval: re-exported
 from .threads import torch_threads
 
@@ -260,7 +265,7 @@ def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, 
     n : int
         Number of initial conditions (and, for jump, command sequences).
     periods : float
-        Horizon in forcing periods (the same for every policy compared).
+        Horizon in forcing periods (the same for every policy compared): a whole number.
     transient : int
         Periods excluded from the Lyapunov average and the 0-1 test.
     seed : int
@@ -272,7 +277,7 @@ def evaluate(policy, task: str = "suppress", *, env_kwargs: dict | None = None, 
         The row's label in [`format_table`][agents.evaluate.format_table]; default [`policy_name`][agents.evaluate.policy_name] (the controller's
         class and settings, the SB3 model's class).
     progress : bool
-        Progress bars for the rollout and the Lyapunov run.
+        Progress bar for the closed-loop run.
 
     Returns
     -------
@@ -293,6 +298,9 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
     st = make_settings(**kw)
     if not (isinstance(transient, (int, np.integer)) and transient >= 0):
         raise ValueError(f"transient={transient!r}: allowed an integer >= 0")
+    if not (isinstance(periods, (int, float, np.integer, np.floating)) and math.isfinite(periods)
+            and float(periods) == int(periods)):
+        raise ValueError(f"periods={periods!r}: allowed a whole number of forcing periods")
     if periods - transient < 50:
         raise ValueError(f"periods={periods!r}, transient={transient!r}: the 0-1 test needs "
                          "periods - transient >= 50 stroboscopic samples")
@@ -303,37 +311,37 @@ def _evaluate(policy, task, env_kwargs, name, n, periods, transient, seed, withi
     pol = as_policy(policy)
     if hasattr(policy, "reset_stats"):
         policy.reset_stats()
-    rec = rollout(pol, kw, n_envs=n, periods=periods, seed=seed, progress=progress)
-    pol_lyap = pol
+    # one closed-loop pass: the episode's records and lambda_1 along the same trajectory
+    # (analysis.lyapunov.closed_loop_rollout: bitwise an n-env vector env's rollout from the
+    # env's own starts; suppress runs a companion per start for lambda_1)
+    _, info = DoubleWellVectorEnv(n, **{**kw, "max_periods": periods}).reset(seed=seed)
+    pol_run = pol
     if st.observe_params:
-        # the diagnostics build the task's observation columns; append the constant parameter
+        # the closed loop builds the task's observation columns; append the constant parameter
         # columns exactly as the env does
         ctx = st.param_obs(P)
 
-        def pol_lyap(obs, _pol=pol, _ctx=ctx):
+        def pol_run(obs, _pol=pol, _ctx=ctx):
             return _pol(np.concatenate([obs, np.broadcast_to(_ctx, (obs.shape[0], _ctx.size))], axis=1))
+    lyap = bool(lyapunov) and task == "suppress"  # jump switches wells on command: no lambda1
+    rec = closed_loop_rollout(st, info["x"], info["v"], pol_run, periods=int(round(periods)),
+                              transient=transient, lyapunov=lyap,
+                              target_well=info["target_well"] if task == "jump" else 1.0,
+                              seed=seed, progress=progress)
     u, x, E = rec["u"][1:], rec["x"], rec["energy"]
     cps = st.control_steps_per_period
     per = {"return": rec["reward"][1:].sum(0), "u_rms": np.sqrt((u ** 2).mean(0)),
            "u_peak": np.abs(u).max(0), "saturation": rec["saturated"][1:].mean(0),
            "effort": (u ** 2).sum(0) * st.dt,
-           "u_rms_steady": np.sqrt((u[-min(STEADY_PERIODS * cps, len(u)):] ** 2).mean(0))}
+           "u_rms_steady": np.sqrt((u[-min(STEADY_PERIODS * cps, len(u)):] ** 2).mean(0)),
+           "left_box": rec["left_box"]}
     if task == "jump":
         per["in_target"] = ((np.sign(x[1:]) == rec["target"][1:]) & (E[1:] < 0)).mean(0)
     else:
         per["in_target"] = (E[1:] < 0).mean(0)
     strobe = x[transient * cps::cps]  # x at t = kT after the transient
     per["K"] = np.array([zero_one_test(strobe[:, i], seed=seed, tol=K_TOL) for i in range(n)])
-    if lyapunov:
-        x0, v0 = rec["x"][0], rec["v"][0]
-        # suppress only (jump's closed loop switches wells on command: no lambda1 column)
-        lb = max_lyapunov_batch(P, x0, v0, transient, int(round(periods)) - transient,
-                                steps_per_period=cps * st.substeps, policy=pol_lyap, seed=seed,
-                                control_steps_per_period=cps, u_max=st.u_max, task=task,
-                                progress=progress) if task == "suppress" else None
-        per["lambda1"] = lb.lam if lb is not None else np.full(n, np.nan)
-    else:
-        per["lambda1"] = np.full(n, np.nan)
+    per["lambda1"] = rec["lambda1"]
     m = {}
     for key in ("return", "u_rms", "u_peak", "saturation", "in_target", "K", "lambda1"):
         m[key], m[key + "_lo"], m[key + "_hi"] = _mean_ci(per[key])

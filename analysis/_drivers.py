@@ -157,7 +157,7 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
                periods: int, spp: int, policy, control, lyap: bool, target_well: float = 1.0,
                d0: float = 1e-4, R: int | None = None, dirc=None, dirs=None, n_strobe: int = 0,
                nsec: int = 0, frac: float = 0.0, record: bool = False, progress=None,
-               desc: str = "closed loop") -> Run:
+               desc: str = "closed loop", follow_env: bool = False, on_step=None) -> Run:
     """Closed loop with zero-order hold: the env's step kernel on the references and their
     companions, one Python iteration per control step.
 
@@ -171,7 +171,15 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     ([`dwo_env.settings.EnvSettings`][dwo_env.settings.EnvSettings], from
     [`analysis.control.closed_loop_settings`][analysis.control.closed_loop_settings]; its
     ``params`` and ``substeps`` are replaced by the run's) and ``target_well`` the first
-    commanded well (jump: +1 or -1, the env's reset option).
+    commanded well (jump: +1 or -1, the env's reset option; or one per reference).
+
+    ``follow_env``: the references follow the env's own trajectory bitwise (what
+    `agents.evaluate` reads): the env's RK4 substep ``dt/substeps`` (``spp`` must then be
+    ``control_steps_per_period * substeps``), the forcing phase rotated on at period ends
+    instead of re-anchored, and the policy called on the references and on the companions
+    separately (``N`` rows each, as an ``N``-env vector env calls it). ``on_step(kc, rows)``:
+    called after every control step ``kc`` with the kernel's result rows of the references
+    (`dwo_env.core.RESULT_FIELDS`; a view, valid during the call).
     """
     from dwo_env import core
 
@@ -189,6 +197,13 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     rows = 2 * N if lyap else N
     physics = core.physics_record(params)
     task = _diagnostic_task(params, control, h, nsub)
+    if follow_env:
+        env_task = core.task_record(dataclasses.replace(control, params=params))
+        if spp != m * int(control.substeps):
+            raise ValueError(f"follow_env: steps_per_period={spp} must be control_steps_per_period * "
+                             f"substeps = {m * int(control.substeps)} (the env's RK4 grid)")
+        task["h"] = env_task["h"]
+        h = float(env_task["h"][0])
     state = core.new_state(rows, m)
     xs0, vs0 = x0, v0
     if lyap:
@@ -196,7 +211,10 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
         ds = np.full(N, DEFAULT_DIR) if dirs is None else dirs
         xs0 = np.concatenate([x0, x0 + d0 * dc])
         vs0 = np.concatenate([v0, v0 + d0 * ds])
-    core.reset_rows(state, np.arange(rows), xs0, vs0, 0.0, float(target_well),
+    tw = np.asarray(target_well, dtype=np.float64)
+    if tw.ndim:  # one first command per reference, the same for its companion
+        tw = np.concatenate([tw, tw]) if lyap else tw
+    core.reset_rows(state, np.arange(rows), xs0, vs0, 0.0, tw if tw.ndim else float(tw),
                     params.omega)
     handle = core.state_handle(state)
     out = core.new_output(rows, control.task)
@@ -205,7 +223,7 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     probe = new_probe(N, lyap=lyap, transient=transient, periods=periods, steps_per_period=spp,
                       substeps=nsub, renorm_every=R, n_logs=n_logs(navg, R), d0=d0,
                       dirc=DEFAULT_DIR, dirs=DEFAULT_DIR, n_strobe=n_strobe, section_step=nsec,
-                      dh=frac * h, omega=params.omega, record=record)
+                      dh=frac * h, omega=params.omega, record=record, reanchor=not follow_env)
     kern = probed_kernel(int(physics["p_mode"][0]), int(physics["q_mode"][0]))
     u_traj = np.zeros_like(probe.traj_x) if record else None
     actions = np.zeros(rows)
@@ -223,8 +241,14 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
             k, kin = divmod(kc, m)
             avg = k >= transient
             if policy is not None:
-                actions = np.ascontiguousarray(_actions(policy, out.obs))
+                if follow_env and lyap:
+                    actions = np.ascontiguousarray(np.concatenate(
+                        [_actions(policy, out.obs[:N]), _actions(policy, out.obs[N:])]))
+                else:
+                    actions = np.ascontiguousarray(_actions(policy, out.obs))
             kern(actions, physics, task, handle, out.rows, out.obs, probe)
+            if on_step is not None:
+                on_step(kc, out.rows[:N])
             if policy is not None:
                 # the kernel's held forces and clip flags (it clips, once); |clip(a)| = 1
                 # exactly when |a| >= 1

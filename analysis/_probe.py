@@ -53,7 +53,8 @@ class Probe(NamedTuple):
     dh: float             #: ... plus this sub-step (0 <= dh < h)
     dch: float            #: (cos, sin)(omega*dh/2)
     dsh: float
-    anchor_c: float       #: forcing phase re-anchored at every period end
+    reanchor: bool        #: re-anchor the forcing phase at every period end ...
+    anchor_c: float       #: ... to this (cos, sin); False: rotate on, as the env does
     anchor_s: float
     renorm_every: int     #: RK4 steps between renormalisations (R of renorm_slot)
     transient_steps: int  #: RK4 steps of the transient (ktr)
@@ -75,9 +76,11 @@ class Probe(NamedTuple):
 def new_probe(n_ref: int, *, lyap: bool, transient: int, periods: int, steps_per_period: int,
               substeps: int, renorm_every: int, n_logs: int, d0: float, dirc: float, dirs: float,
               n_strobe: int, section_step: int, dh: float, omega: float, record: bool,
-              anchor: float = 0.0) -> Probe:
+              anchor: float = 0.0, reanchor: bool = True) -> Probe:
     """A `Probe` with zeroed outputs; the section lies ``section_step`` RK4 steps plus
-    ``dh`` after each period start (``section_step`` < ``steps_per_period``)."""
+    ``dh`` after each period start (``section_step`` < ``steps_per_period``). ``reanchor``
+    False: the forcing phase is rotated on at period ends (the env's convention) instead of
+    re-anchored at ``anchor``."""
     sec_interval, sec_step = divmod(int(section_step), int(substeps))
     n_rec = periods * steps_per_period + 1 if record else 0
     traj = np.zeros((n_rec, n_ref))
@@ -85,7 +88,7 @@ def new_probe(n_ref: int, *, lyap: bool, transient: int, periods: int, steps_per
         n_ref=int(n_ref), lyap=bool(lyap), transient=int(transient),
         section_interval=sec_interval, section_step=sec_step, dh=float(dh),
         dch=math.cos(0.5 * omega * dh), dsh=math.sin(0.5 * omega * dh),
-        anchor_c=math.cos(anchor), anchor_s=math.sin(anchor),
+        reanchor=bool(reanchor), anchor_c=math.cos(anchor), anchor_s=math.sin(anchor),
         renorm_every=int(renorm_every), transient_steps=int(transient * steps_per_period),
         total_steps=int((transient + periods) * steps_per_period), d0=float(d0),
         dirc=float(dirc), dirs=float(dirs),
@@ -218,7 +221,7 @@ def probed_interval(state, probe, ph, h, substeps, pm, qm):
                 renorm(x[:n_ref], v[:n_ref], x[n_ref:], v[n_ref:], probe.logs, slot, probe.d0,
                        probe.dirc, probe.dirs, probe.scale)
                 _scale_ring(buf_x, buf_v, n_ref, probe.scale)
-    if kin == m - 1:  # a period ends: the phase re-anchored exactly
+    if probe.reanchor and kin == m - 1:  # a period ends: the phase re-anchored exactly
         for i in range(n_rows):
             c[i] = probe.anchor_c
             s[i] = probe.anchor_s

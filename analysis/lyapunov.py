@@ -76,6 +76,7 @@ from .control import closed_loop_settings
 __all__ = [
     "max_lyapunov",
     "max_lyapunov_batch",
+    "closed_loop_rollout",
     "lyapunov_spectrum",
     "LyapunovBatch",
     "DEFAULT_D0_OPEN",
@@ -257,6 +258,112 @@ def max_lyapunov_batch(params: OscillatorParams, x0s, v0s, transient_periods: in
                          clipped=run.clipped if closed else zeros.copy(),
                          x_min=run.x_min, x_max=run.x_max, d0=d0, renorm_every=R,
                          steps_per_period=spp, closed_loop=closed)
+
+
+
+#: The per-control-step records of [`closed_loop_rollout`][analysis.lyapunov.closed_loop_rollout]
+#: (the kernel's result fields, as `agents.rollout.rollout` names them).
+ROLLOUT_FIELDS = ("t", "x", "v", "u", "saturated", "reward", "energy", "well", "target")
+
+
+def closed_loop_rollout(settings, x0s, v0s, policy, *, periods: int, transient: int = 0,
+                        lyapunov: bool = True, target_well=1.0, d0: float | None = None,
+                        seed: int | None = None, progress: bool | None = None) -> dict:
+    """One closed-loop run of ``policy`` in the env's own step that yields both what an episode
+    records and lambda_1: the trajectory, forces, rewards and energies of every start, bitwise
+    those of a ``DoubleWellVectorEnv(len(x0s), **env_kwargs)`` rollout from the same starts
+    (`agents.rollout.rollout`), and with ``lyapunov`` the closed-loop exponent of each start
+    along that same trajectory (two-trajectory method, module docstring).
+
+    The references run in the env's step kernel parts with the env's RK4 grid and phase
+    convention (no re-anchoring) and the policy is called on the ``N`` references and on the
+    ``N`` companions in two calls, so the references see exactly the env's observations and
+    actions. Differences from an env rollout, by design: nothing terminates (a start that leaves
+    the observation box keeps integrating, its observations clipped to the box, without the
+    termination penalty; ``left_box`` flags it) and nothing is truncated or reset.
+
+    Parameters
+    ----------
+    settings : EnvSettings
+        The env's settings (`dwo_env.settings.make_settings` of the env's kwargs, fixed
+        parameters): physics, control grid, force bound, task, reward.
+    x0s, v0s : array_like (n,)
+        The starts at t = 0.
+    policy : callable or SB3 model
+        Normalized actions ``a = policy(obs[n, d])`` of the task's observations (the env's
+        float32 rows; actions are rounded to float32 as the env's action space does).
+    periods : int
+        Forcing periods of the whole run (transient included).
+    transient : int
+        Periods before the exponent's averaging window (``periods - transient >= 1``).
+    lyapunov : bool
+        Run the companions and return ``lambda1`` (else NaN, and ``N`` rows only).
+    target_well : float or array_like (n,)
+        Jump: the first commanded well of each start (the env's reset option).
+    d0, seed : the two-trajectory method's separation (default `DEFAULT_D0_CLOSED`) and
+        perturbation directions (as [`max_lyapunov_batch`][analysis.lyapunov.max_lyapunov_batch]).
+    progress : bool, optional
+        Progress bar (default: for runs estimated to take more than a few seconds).
+
+    Returns
+    -------
+    dict
+        ``ROLLOUT_FIELDS`` as arrays ``(steps + 1, n)`` (row 0: the starts, with u = 0, no
+        reward, as the env's reset reports them), ``lambda1`` (n,), ``left_box``
+        (n,) bool, ``dt``, ``period`` and ``u_max``.
+    """
+    from dwo_env import core
+    from dwo_env.settings import EnvSettings
+
+    if not isinstance(settings, EnvSettings):
+        raise TypeError(f"settings: allowed an EnvSettings (dwo_env.settings.make_settings), got "
+                        f"{type(settings).__name__}")
+    if settings.randomize:
+        raise ValueError("settings: fixed parameters only (no 'randomize')")
+    P = settings.params
+    pol = as_policy(policy)
+    if pol is None:
+        raise ValueError("policy: allowed a policy (a callable or an SB3 model), got None")
+    m, nsub = settings.control_steps_per_period, settings.substeps
+    if not (isinstance(periods, (int, np.integer)) and isinstance(transient, (int, np.integer))):
+        raise ValueError(f"periods={periods!r}, transient={transient!r}: allowed integers")
+    tr, n, spp, R = check_schedule(transient, periods - transient, m * nsub, None)
+    x0, v0, _ = check_states(x0s, v0s)
+    N = x0.size
+    tw = np.broadcast_to(np.asarray(target_well, dtype=np.float64), (N,)).copy()
+    if settings.task == "jump" and not np.all(np.isin(tw, (-1.0, 1.0))):
+        raise ValueError(f"target_well={target_well!r}: allowed -1 or +1 (per start)")
+    check_stability(P, spp, x0, v0, u_max=settings.u_max)
+    d0 = check_d0(d0, DEFAULT_D0_CLOSED)
+    dc, ds = directions(N, seed)
+    steps = (tr + n) * m
+    rec = {k: np.empty((steps + 1, N)) for k in ROLLOUT_FIELDS}
+    rec["saturated"] = np.zeros((steps + 1, N), bool)
+    rec["t"][0], rec["x"][0], rec["v"][0] = 0.0, x0, v0
+    rec["u"][0], rec["reward"][0], rec["target"][0] = 0.0, 0.0, tw
+    rec["energy"][0] = core.energy(physics_record(P), x0, v0, False)  # the env's reset energy
+    rec["well"][0] = np.sign(x0)
+
+    def record(kc, rows):
+        for k in ROLLOUT_FIELDS:
+            rec[k][kc + 1] = rows[k]
+
+    def env_actions(obs, _pol=pol):  # the env's float32 action space
+        return np.asarray(_pol(obs), dtype=np.float32)
+
+    run = run_closed(P, x0, v0, transient=tr, periods=n, spp=spp, policy=env_actions, control=settings,
+                     lyap=bool(lyapunov), target_well=tw, d0=d0, R=R, dirc=dc, dirs=ds,
+                     progress=progress, desc="closed-loop rollout", follow_env=True, on_step=record)
+    warn_non_finite(run.x + run.v, "trajectories")
+    if lyapunov:
+        rec["lambda1"] = run.lam
+        warn_collapsed(rec["lambda1"])
+    else:
+        rec["lambda1"] = np.full(N, np.nan)
+    rec["left_box"] = ((np.abs(rec["x"]) > settings.x_bound) | (np.abs(rec["v"]) > settings.v_bound)
+                       | ~np.isfinite(rec["x"] + rec["v"])).any(0)
+    rec["dt"], rec["period"], rec["u_max"] = settings.dt, P.period, settings.u_max
+    return rec
 
 
 def max_lyapunov(params: OscillatorParams, x0: float, v0: float, transient_periods: int, periods: int,

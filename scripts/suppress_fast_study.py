@@ -188,7 +188,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--parts", nargs="+", default=["robust", "learn", "simple"],
-                    choices=("robust", "learn", "simple"))
+                    choices=("robust", "learn", "simple"), help="which parts to run (module docstring)")
     ap.add_argument("--lam", type=float, default=1e-4, help="the teacher's price of time (MinimumEffort)")
     ap.add_argument("--noise", type=float, nargs="*", default=[0.002, 0.0075, 0.03], help="robust: noise sigmas")
     ap.add_argument("--flip", type=float, nargs="*", default=[0.02, 0.1], help="robust: flip probabilities")
@@ -198,8 +198,9 @@ def main(argv=None):
                     help="learn: MLP widths")
     ap.add_argument("--amplitudes", type=float, nargs="*", default=[1.0, 0.5, 0.25, 0.125, 0.0625],
                     help="simple: three-level amplitudes a (normalized)")
-    ap.add_argument("--frontier", default=str(ROOT / "figures" / "optimal" / "frontier.json"))
-    ap.add_argument("--out", default="runs/suppress_fast_study")
+    ap.add_argument("--frontier", default=str(ROOT / "figures" / "optimal" / "frontier.json"),
+                    help="part (b)'s frontier.json (scripts/optimal_frontier.py)")
+    ap.add_argument("--out", default="runs/suppress_fast_study", help="output folder (study.json)")
     args = ap.parse_args(argv)
     args.widths = [[int(w) for w in s.split("x")] for s in args.widths]
     import torch

@@ -7,20 +7,35 @@ from agents.evaluate import command_stats, evaluate, wilson_interval
 from dwo_env import OscillatorParams
 
 
-def test_zero_policy_evaluation_equals_open_loop_diagnostics():
-    from analysis.lyapunov import max_lyapunov_batch
+def test_zero_policy_evaluation_is_one_env_pass_with_the_open_loop_exponent():
+    from agents.rollout import rollout
+    from analysis.lyapunov import closed_loop_rollout, max_lyapunov_batch
     from analysis.zero_one import zero_one_test
+    from dwo_env.settings import make_settings
 
     kw = {"mu": 0.24}
-    res = evaluate(C.ZeroControl(0.1), "suppress", env_kwargs=kw, n=4, periods=80, transient=20, seed=7)
+    res = evaluate(C.ZeroControl(0.1), "suppress", env_kwargs=kw, n=4, periods=80, transient=20, seed=7,
+                   keep_traces=4)
     P = OscillatorParams(mu=0.24)
     venv = gym.make_vec("DoubleWell-v0", num_envs=4, vectorization_mode="vector_entry_point", **kw)
     _, info = venv.reset(seed=7)
-    # open loop: same initial conditions, same seed for the perturbation directions, same d0
-    lb = max_lyapunov_batch(P, info["x"], info["v"], 20, 60, policy=C.ZeroControl(0.1), seed=7)
-    np.testing.assert_array_equal(res.per_ic["lambda1"], lb.lam)
-    lb_open = max_lyapunov_batch(P, info["x"], info["v"], 20, 60, seed=7, d0=lb.d0)
-    np.testing.assert_allclose(res.per_ic["lambda1"], lb_open.lam, rtol=0, atol=1e-12)
+    # one pass: the metrics' trajectory is the env's own rollout from the env's starts, bitwise
+    ref = rollout(C.ZeroControl(0.1), {"task": "suppress", **kw}, n_envs=4, periods=80, seed=7)
+    for k in ("t", "x", "v", "u"):
+        np.testing.assert_array_equal(res.traces[k], ref[k], err_msg=k)
+    np.testing.assert_array_equal(res.per_ic["return"], ref["reward"][1:].sum(0))
+    strobe = ref["x"][20 * 20::20]
+    np.testing.assert_array_equal(res.per_ic["K"], [zero_one_test(strobe[:, i], seed=7, tol=1e-6) for i in range(4)])
+    # lambda1 is the companion's along that same run (same seed: same perturbation directions)
+    one = closed_loop_rollout(make_settings(task="suppress", **kw), info["x"], info["v"], C.ZeroControl(0.1),
+                              periods=80, transient=20, seed=7)
+    np.testing.assert_array_equal(res.per_ic["lambda1"], one["lambda1"])
+    # ... and the chaotic open loop's exponent (the diagnostics re-anchor the forcing phase every
+    # period, the env rotates on: a 1e-15 difference that chaos amplifies, so the estimates of
+    # 60 periods agree statistically, not bitwise)
+    lb_open = max_lyapunov_batch(P, info["x"], info["v"], 20, 60, seed=7, d0=1e-4)
+    assert np.all(res.per_ic["lambda1"] > 0.05) and np.all(lb_open.lam > 0.05)
+    assert abs(res.per_ic["lambda1"].mean() - lb_open.lam.mean()) < 0.03
     from dwo_env import simulate
 
     t, x, v = simulate(P, info["x"][0], info["v"][0], 80 * P.period, P.period / 200)
@@ -29,6 +44,24 @@ def test_zero_policy_evaluation_equals_open_loop_diagnostics():
     # difference that chaos amplifies over 80 periods, so K agrees statistically, not bitwise
     assert K > 0.9 and res.per_ic["K"][0] == pytest.approx(K, abs=0.03)
     assert res.metrics["u_rms"] == 0.0 and res.metrics["regular"] == 0.0
+
+
+def test_evaluation_metrics_are_the_env_rollouts_and_fractional_horizons_are_refused():
+    from agents.rollout import rollout
+
+    ctrl = C.OGYLock(None, C.tuned_ogy(OscillatorParams(mu=0.24), 0.1, "all_upos").locks)
+    res = evaluate(ctrl, "suppress", env_kwargs={"mu": 0.24}, n=6, periods=120, transient=20, seed=11)
+    ref = rollout(ctrl, {"task": "suppress", "mu": 0.24}, n_envs=6, periods=120, seed=11)
+    u = ref["u"][1:]
+    np.testing.assert_array_equal(res.per_ic["u_rms"], np.sqrt((u ** 2).mean(0)))
+    np.testing.assert_array_equal(res.per_ic["effort"], (u ** 2).sum(0) * ref["dt"])
+    np.testing.assert_array_equal(res.per_ic["in_target"], (ref["energy"][1:] < 0).mean(0))
+    from agents.evaluate import capture_times
+
+    np.testing.assert_array_equal(res.per_ic["capture_time"], capture_times(ref["x"], ref["v"], u, 20))
+    assert not res.per_ic["left_box"].any()
+    with pytest.raises(ValueError, match="whole number"):
+        evaluate(C.ZeroControl(0.1), "suppress", n=2, periods=80.5, transient=20)
 
 
 def test_command_stats_counts_switches():

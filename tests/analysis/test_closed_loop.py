@@ -266,3 +266,79 @@ def test_closed_loop_settings_are_the_env_settings():
     assert rec == {"control_steps_per_period": 40, "u_max": 0.05, "task": "jump", "target_well": -1.0,
                    "command_periods": 3.0, "x_bound": 10.0, "v_bound": 10.0}
     assert closed_loop_settings()[1] == 1.0
+
+
+# ------------------------------------------------- closed_loop_rollout: the evaluation's one pass
+def _vector_rollout(kw, n, periods, seed, pol):
+    from agents.rollout import rollout
+
+    return rollout(pol, kw, n_envs=n, periods=periods, seed=seed)
+
+
+@pytest.mark.parametrize("kw, pol", [
+    ({"task": "suppress", "mu": 0.24}, lambda o: (-2.0 * o[:, 1:2] + 0.3 * o[:, 4:5]).astype(np.float32)),
+    ({"task": "suppress", "p": 0.5, "q": 3.0, "mu": 0.3, "u_max": 0.2},
+     lambda o: (1.5 * np.tanh(3.0 * (o[:, 0:1] - o[:, 4:5]))).astype(np.float32)),
+    ({"task": "jump", "mu": 0.05, "u_max": 0.1, "command_periods": 4},
+     lambda o: np.clip(o[:, 4:5] - o[:, 0:1] - o[:, 1:2], -1, 1).astype(np.float64)),
+])
+def test_closed_loop_rollout_is_the_envs_rollout_bitwise(kw, pol):
+    # the references of the one-pass evaluation run are the env's own trajectory: every field
+    # that an env rollout records, bitwise, for a feedback that saturates, a non-smooth damping
+    # (p = 0.5, its own kernel specialisation) and the jump task's command flips (with a policy
+    # returning float64, which the env's float32 action space rounds)
+    from analysis.lyapunov import closed_loop_rollout
+    from dwo_env.settings import make_settings
+
+    n, periods = 5, 60
+    ref = _vector_rollout(kw, n, periods, 3, from_callable(pol))
+    assert not ref["terminated"].any()
+    tw = ref["target"][0] if kw["task"] == "jump" else 1.0
+    one = closed_loop_rollout(make_settings(**kw), ref["x"][0], ref["v"][0], from_callable(pol),
+                              periods=periods, transient=10, lyapunov=kw["task"] == "suppress",
+                              target_well=tw, seed=3)
+    fields = ["t", "x", "v", "u", "saturated", "reward", "energy", "well"]
+    fields += ["target"] if kw["task"] == "jump" else []
+    for k in fields:
+        np.testing.assert_array_equal(one[k], ref[k], err_msg=k)
+    assert not one["left_box"].any()
+    if kw["task"] == "jump":
+        assert np.isnan(one["lambda1"]).all() and (np.diff(one["target"], axis=0) != 0).any()
+    else:
+        assert np.isfinite(one["lambda1"]).all() and ref["saturated"].any()
+
+
+def test_closed_loop_rollout_exponent_of_a_linear_feedback():
+    # lambda_1 along the env's trajectory: the exact exponent of the zero-order-hold linear
+    # closed loop, as the diagnostics' own run measures it
+    from analysis.lyapunov import closed_loop_rollout
+    from dwo_env.settings import make_settings
+    from dwo_env.params import FIELDS
+
+    gain = 3.0
+    pol = from_callable(lambda o: (-gain * o[:, 1:2]).astype(np.float32))
+    exact = _zoh_exponent(LINEAR, gain)
+    st = make_settings(task="suppress", **{f: getattr(LINEAR, f) for f in FIELDS})
+    one = closed_loop_rollout(st, [0.3, -0.2], [0.0, 0.1], pol, periods=320, transient=20)
+    assert np.all(np.abs(one["lambda1"] - exact) < 1e-4)
+
+
+def test_closed_loop_rollout_flags_a_start_that_leaves_the_box_and_checks_its_input():
+    from analysis.lyapunov import closed_loop_rollout
+    from dwo_env.settings import make_settings
+
+    st = make_settings(task="suppress", mu=0.24, x_bound=0.9, init_x=0.5, init_v=0.5)
+    one = closed_loop_rollout(st, [0.0, 0.5], [0.0, 0.0], zero_policy, periods=60, transient=10,
+                              lyapunov=False)
+    left = (np.abs(one["x"]) > 0.9).any(0)
+    assert left.any() and np.array_equal(one["left_box"], left)
+    assert np.isnan(one["lambda1"]).all()
+    with pytest.raises(TypeError, match="settings"):
+        closed_loop_rollout({"task": "suppress"}, [0.0], [0.0], zero_policy, periods=60)
+    with pytest.raises(ValueError, match="periods"):
+        closed_loop_rollout(st, [0.0], [0.0], zero_policy, periods=60.5)
+    with pytest.raises(ValueError, match="policy"):
+        closed_loop_rollout(st, [0.0], [0.0], None, periods=60)
+    with pytest.raises(ValueError, match="target_well"):
+        closed_loop_rollout(make_settings(task="jump"), [0.0], [0.0], zero_policy, periods=60,
+                            target_well=0.5, lyapunov=False)
