@@ -225,7 +225,10 @@ def rk4(x, v, c, s, u, h, ch, sh, ph, pm, qm):
     return xn, vn, ce, se
 
 
-@njit(cache=True, inline="always")
+# not inline="always" (numba-level inlining copies the loop into every caller's IR before
+# typing): LLVM inlines it into each kernel all the same, with the callers' constant modes, so
+# the kernels run as fast (bench_env, same run) and compile about a quarter faster
+@njit(cache=True)
 def advance(x, v, c, s, u, h, n, ch, sh, ph, pm, qm, lo, hi, shared):
     """The one substep loop: rows ``lo..hi-1`` of ``x, v`` (forcing phase ``c, s``, held
     controls ``u``) advanced by ``n`` RK4 steps of size ``h``, in place.
@@ -316,13 +319,18 @@ def integrate(x0, v0, t0, h, n, physics, out_x, out_v):
 def _make_batch(p_mode, q_mode):
     # p_mode, q_mode: ints closed over, compiled as constants (and part of numba's cache key);
     # RUN_TIME reads the modes from the record (the generic, branchy kernel)
-    def batch(x, v, c, s, u, h, n, physics):
-        ph = physics[0]
-        ch = math.cos(0.5 * ph.omega * h)
-        sh = math.sin(0.5 * ph.omega * h)
-        if p_mode == RUN_TIME:
+    # the branch is taken here, in Python: the compiled kernel holds one substep loop
+    if p_mode == RUN_TIME:
+        def batch(x, v, c, s, u, h, n, physics):
+            ph = physics[0]
+            ch = math.cos(0.5 * ph.omega * h)
+            sh = math.sin(0.5 * ph.omega * h)
             advance(x, v, c, s, u, h, n, ch, sh, ph, ph.p_mode, ph.q_mode, 0, x.shape[0], False)
-        else:
+    else:
+        def batch(x, v, c, s, u, h, n, physics):
+            ph = physics[0]
+            ch = math.cos(0.5 * ph.omega * h)
+            sh = math.sin(0.5 * ph.omega * h)
             advance(x, v, c, s, u, h, n, ch, sh, ph, p_mode, q_mode, 0, x.shape[0], False)
     return batch
 
