@@ -277,16 +277,17 @@ def _vector_rollout(kw, n, periods, seed, pol):
 
 @pytest.mark.parametrize("kw, pol", [
     ({"task": "suppress", "mu": 0.24}, lambda o: (-2.0 * o[:, 1:2] + 0.3 * o[:, 4:5]).astype(np.float32)),
-    ({"task": "suppress", "p": 0.5, "q": 3.0, "mu": 0.3, "u_max": 0.2},
+    ({"task": "suppress", "mu": 0.3, "u_max": 0.2, "x_bound": 5.0},
      lambda o: (1.5 * np.tanh(3.0 * (o[:, 0:1] - o[:, 4:5]))).astype(np.float32)),
     ({"task": "jump", "mu": 0.05, "u_max": 0.1, "command_periods": 4},
      lambda o: np.clip(o[:, 4:5] - o[:, 0:1] - o[:, 1:2], -1, 1).astype(np.float64)),
 ])
 def test_closed_loop_rollout_is_the_envs_rollout_bitwise(kw, pol):
     # the references of the one-pass evaluation run are the env's own trajectory: every field
-    # that an env rollout records, bitwise, for a feedback that saturates, a non-smooth damping
-    # (p = 0.5, its own kernel specialisation) and the jump task's command flips (with a policy
-    # returning float64, which the env's float32 action space rounds)
+    # that an env rollout records, bitwise, for a feedback that saturates, a smooth one with
+    # another force bound and observation box (the default physics: the non-smooth damping p =
+    # 0.5) and the jump task's command flips (with a policy returning float64, which the env's
+    # float32 action space rounds)
     from analysis.lyapunov import closed_loop_rollout
     from dwo_env.settings import make_settings
 
