@@ -133,11 +133,14 @@ def _shipped_agents() -> list[str]:
         return []
 
 
-def _check_horizon(ap, periods, transient):
+def _check_horizon(ap, periods, transient, flag="--periods"):
     if transient < 0:
         ap.error(f"--transient {transient}: allowed an integer >= 0")
+    if periods != int(periods):
+        ap.error(f"{flag} {periods:g}: allowed a whole number of forcing periods (the evaluation's "
+                 "closed-loop run covers whole periods)")
     if periods - transient < 50:
-        ap.error(f"--periods {periods:g} with --transient {transient}: the 0-1 test needs "
+        ap.error(f"{flag} {periods:g} with --transient {transient}: the 0-1 test needs "
                  f"periods - transient >= 50 stroboscopic samples (e.g. --transient {max(0, int(periods) - 50)}"
                  f" or --periods {transient + 50})")
 
@@ -198,9 +201,9 @@ def cmd_train(args):
     from .train import algo_class, parse_seeds, train  # lazy: keeps the CLI's start fast
 
     if args.final_eval:
-        _check_horizon(args._parser, args.final_periods, args.transient)
+        _check_horizon(args._parser, args.final_periods, args.transient, "--final-periods")
     if int(float(args.eval_freq)):
-        _check_horizon(args._parser, args.eval_periods, args.transient)
+        _check_horizon(args._parser, args.eval_periods, args.transient, "--eval-periods")
     env_kwargs = _kv(args.env_kwargs)
     if not args.resume:
         _check_env_kwargs(args.task, env_kwargs)

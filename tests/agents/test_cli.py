@@ -34,6 +34,13 @@ def test_short_horizon_is_a_clear_error_not_a_traceback(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["evaluate", "--periods", "100", "--transient", "-1", "--policy", "zero"])
     assert exc.value.code == 2 and "--transient -1" in capsys.readouterr().err
+    # the evaluation's one closed-loop run covers whole periods
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--periods", "160.5", "--policy", "zero"])
+    assert exc.value.code == 2 and "--periods 160.5: allowed a whole number" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--task", "suppress", "--eval-freq", "1000", "--eval-periods", "200.5"])
+    assert exc.value.code == 2 and "--eval-periods 200.5: allowed a whole number" in capsys.readouterr().err
 
 
 def _usage_error(capsys, argv) -> str:
