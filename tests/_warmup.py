@@ -19,13 +19,13 @@ import numpy as np
 
 
 def envs():
-    """The env's step kernel (single, vector, per-row under randomization, both tasks) and the
-    probed closed-loop kernel of the diagnostics."""
+    """The env's step kernel (single, vector, per-row under randomization, both tasks), the
+    probed closed-loop kernel of the diagnostics and the batched RK4."""
     import gymnasium as gym
 
     import dwo_env  # noqa: F401  (registers the IDs)
     from analysis.lyapunov import max_lyapunov_batch
-    from dwo_env import OscillatorParams
+    from dwo_env import OscillatorParams, dynamics
 
     for kw in ({}, {"task": "jump"}):
         env = gym.make("DoubleWell-v0", **kw)
@@ -38,14 +38,19 @@ def envs():
     P = OscillatorParams()
     max_lyapunov_batch(P, [0.45, -0.5], [0.1, 0.0], 1, 2, policy=lambda obs: np.zeros((len(obs), 1)),
                        progress=False)
+    # the batched RK4 here, not with the lanes: the two parts then take about as long (cold
+    # caches, run side by side: 27.5 s and 36.3 s with it in the lanes' part)
+    x = np.array([0.45, -0.5])
+    dynamics.rk4_batch(x, x.copy(), np.ones(2), np.zeros(2), np.zeros(2), 0.01, 2,
+                       dynamics.physics_record(P))
 
 
 def lanes():
-    """The open-loop lanes (shared and own phase, serial and parallel) and the batched RK4."""
+    """The open-loop lanes (shared and own phase, serial and parallel)."""
     from analysis.bifurcation import bifurcation_diagram
     from analysis.lyapunov import max_lyapunov_batch
     from analysis.poincare import poincare_section
-    from dwo_env import OscillatorParams, dynamics
+    from dwo_env import OscillatorParams
 
     P = OscillatorParams()
     for par in (False, True):
@@ -53,9 +58,6 @@ def lanes():
         poincare_section(P, [0.45, -0.5], [0.1, 0.0], 1, 2, progress=False, parallel=par)
     bifurcation_diagram(P, "omega", [1.0, 1.1], x0=0.45, v0=0.1, transient_periods=1, periods=2,
                         lyapunov=True, progress=False)
-    x = np.array([0.45, -0.5])
-    dynamics.rk4_batch(x, x.copy(), np.ones(2), np.zeros(2), np.zeros(2), 0.01, 2,
-                       dynamics.physics_record(P))
 
 
 if __name__ == "__main__":
