@@ -113,6 +113,20 @@ CHUNK_LANES = 1_000_000
 MAX_BOXES = 4001
 
 
+def _query(x, v, k):
+    """The query states of a bound's ``steps_at``: ``x, v, k`` broadcast together, ``k`` as
+    integers. ValueError for a non-finite ``x`` or ``v`` or a ``k`` that is not an integer."""
+    x, v, k = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
+                                  np.asarray(v, dtype=np.float64), np.asarray(k))
+    for name, a in (("x", x), ("v", v)):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite, got {a[~np.isfinite(a)][:3]}")
+    if k.dtype.kind not in "iu":
+        if k.dtype.kind != "f" or not np.all(np.isfinite(k)) or np.any(k != np.round(k)):
+            raise ValueError(f"k must be an integer phase slice, got {k.ravel()[:3]}")
+    return x, v, k.astype(np.int64)
+
+
 @dataclasses.dataclass
 class BoundTable:
     """Graph lower bound on the minimum number of control steps to a target.
@@ -194,15 +208,8 @@ class BoundTable:
         ValueError
             For a non-finite ``x`` or ``v`` or a ``k`` that is not an integer.
         """
-        x, v, k = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
-                                      np.asarray(v, dtype=np.float64), np.asarray(k))
-        for name, a in (("x", x), ("v", v)):
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite, got {a[~np.isfinite(a)][:3]}")
-        if k.dtype.kind not in "iu":
-            if k.dtype.kind != "f" or not np.all(np.isfinite(k)) or np.any(k != np.round(k)):
-                raise ValueError(f"k must be an integer phase slice, got {k.ravel()[:3]}")
-        k = k.astype(np.intp) % self.control_steps_per_period
+        x, v, k = _query(x, v, k)
+        k = k % self.control_steps_per_period
         inside, i, j = self._box(x, v)
         return np.where(inside, self.steps[k, i, j], 0).astype(np.int32)[()]
 
@@ -931,15 +938,8 @@ class AdaptiveBoundTable:
 
     def steps_at(self, x, v, k=0):
         """The bound (control steps) at ``(x, v)`` and slice ``k`` (as `BoundTable.steps_at`)."""
-        x, v, k = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
-                                      np.asarray(v, dtype=np.float64), np.asarray(k))
-        for name, a in (("x", x), ("v", v)):
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite, got {a[~np.isfinite(a)][:3]}")
-        if k.dtype.kind not in "iu":
-            if k.dtype.kind != "f" or not np.all(np.isfinite(k)) or np.any(k != np.round(k)):
-                raise ValueError(f"k must be an integer phase slice, got {k.ravel()[:3]}")
-        leaf, inside = self.leaf_at(x, v, k.astype(np.int64))
+        x, v, k = _query(x, v, k)
+        leaf, inside = self.leaf_at(x, v, k)
         return np.where(inside, self.d[leaf], 0).astype(np.int32)[()]
 
     def periods_at(self, x, v, phase=0.0):
