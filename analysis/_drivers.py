@@ -137,18 +137,19 @@ def _actions(policy, obs: np.ndarray) -> np.ndarray:
     return a
 
 
-def _diagnostic_task(params: OscillatorParams, control, h: float, nsub: int) -> np.ndarray:
+def _diagnostic_task(params: OscillatorParams, control, h: float | None, nsub: int) -> np.ndarray:
     """The env's task record for the diagnostics' closed loop: the env settings ``control``
     (control grid, force bound, task, reward defaults) with the run's physics ``params``, the
-    diagnostics' RK4 grid (``h = T/steps_per_period``, ``nsub`` substeps per control step), no
-    termination and no truncation."""
+    diagnostics' RK4 grid (``h = T/steps_per_period``, ``nsub`` substeps per control step; ``h``
+    None: the env's own substep ``dt/nsub``), no termination and no truncation."""
     from dwo_env import core
 
     st = dataclasses.replace(control, params=params, substeps=nsub)
     task = core.task_record(st, terminate=False)
-    # T/steps_per_period, as the open-loop lanes (the env's dt/substeps may differ in the last
-    # bit, and a closed loop with u = 0 is bitwise the open loop)
-    task["h"] = h
+    if h is not None:
+        # T/steps_per_period, as the open-loop lanes (the env's dt/substeps may differ in the
+        # last bit, and a closed loop with u = 0 is bitwise the open loop)
+        task["h"] = h
     task["max_steps"] = np.iinfo(np.int64).max
     return task
 
@@ -196,14 +197,11 @@ def run_closed(params: OscillatorParams, x0: np.ndarray, v0: np.ndarray, *, tran
     h = T / spp
     rows = 2 * N if lyap else N
     physics = core.physics_record(params)
-    task = _diagnostic_task(params, control, h, nsub)
-    if follow_env:
-        env_task = core.task_record(dataclasses.replace(control, params=params))
-        if spp != m * int(control.substeps):
-            raise ValueError(f"follow_env: steps_per_period={spp} must be control_steps_per_period * "
-                             f"substeps = {m * int(control.substeps)} (the env's RK4 grid)")
-        task["h"] = env_task["h"]
-        h = float(env_task["h"][0])
+    if follow_env and spp != m * int(control.substeps):
+        raise ValueError(f"follow_env: steps_per_period={spp} must be control_steps_per_period * "
+                         f"substeps = {m * int(control.substeps)} (the env's RK4 grid)")
+    task = _diagnostic_task(params, control, None if follow_env else h, nsub)
+    h = float(task["h"][0])
     state = core.new_state(rows, m)
     xs0, vs0 = x0, v0
     if lyap:
