@@ -331,7 +331,8 @@ def closed_loop_rollout(settings, x0s, v0s, policy, *, periods: int, transient: 
     x0, v0, _ = check_states(x0s, v0s)
     N = x0.size
     tw = np.broadcast_to(np.asarray(target_well, dtype=np.float64), (N,)).copy()
-    if settings.task == "jump" and not np.all(np.isin(tw, (-1.0, 1.0))):
+    if settings.task == "jump" and (np.asarray(target_well).dtype == bool
+                                    or not np.all(np.isin(tw, (-1.0, 1.0)))):
         raise ValueError(f"target_well={target_well!r}: allowed -1 or +1 (per start)")
     check_stability(P, spp, x0, v0, u_max=settings.u_max)
     d0 = check_d0(d0, DEFAULT_D0_CLOSED)

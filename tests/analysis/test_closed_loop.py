@@ -340,6 +340,7 @@ def test_closed_loop_rollout_flags_a_start_that_leaves_the_box_and_checks_its_in
         closed_loop_rollout(st, [0.0], [0.0], zero_policy, periods=60.5)
     with pytest.raises(ValueError, match="policy"):
         closed_loop_rollout(st, [0.0], [0.0], None, periods=60)
-    with pytest.raises(ValueError, match="target_well"):
-        closed_loop_rollout(make_settings(task="jump"), [0.0], [0.0], zero_policy, periods=60,
-                            target_well=0.5, lyapunov=False)
+    for bad in (0.5, True):  # True is refused as the env's reset option and the diagnostics refuse it
+        with pytest.raises(ValueError, match="target_well"):
+            closed_loop_rollout(make_settings(task="jump"), [0.0], [0.0], zero_policy, periods=60,
+                                target_well=bad, lyapunov=False)
