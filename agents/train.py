@@ -90,13 +90,19 @@ def _policy_kwargs(spec):
 
 class LinearSchedule:
     """rl-zoo3's ``lin_<value>`` schedule: ``value * progress_remaining`` (from ``value`` at the
-    start of ``learn`` to 0 at its end); a class, so a saved model pickles it."""
+    start of ``learn`` to 0 at its end), held at 0 past the end; a class, so a saved model
+    pickles it.
+
+    SB3 finishes the rollout that crosses the step budget, so the last update sees a
+    ``progress_remaining`` below 0 (by up to a rollout over the budget: -8191 for a 1-step run of
+    256 envs x 32 steps). rl-zoo3's schedule, ``progress_remaining * value``, turns the learning
+    rate negative there (gradient ascent); this one gives 0."""
 
     def __init__(self, initial_value):
         self.initial_value = float(initial_value)
 
     def __call__(self, progress_remaining: float) -> float:
-        return progress_remaining * self.initial_value
+        return max(float(progress_remaining), 0.0) * self.initial_value
 
     def __repr__(self):
         return f"LinearSchedule({self.initial_value:g})"

@@ -256,3 +256,22 @@ def test_linear_schedules_of_the_config_reach_the_model_and_survive_a_save(tmp_p
     assert repr(LinearSchedule(2e-4)) == "LinearSchedule(0.0002)"
     with pytest.raises(ValueError, match="learning_rate"):
         make_model("ppo", dict(hp, learning_rate="lin_fast"), venv, 0)
+
+
+def test_a_linear_schedule_is_zero_past_the_budget_and_a_run_shorter_than_a_rollout_stays_finite():
+    import torch
+
+    from agents.train import LinearSchedule, make_model
+    from dwo_env.vector_env import make_sb3_vec_env
+
+    assert LinearSchedule(1e-3)(-0.25) == 0.0 and LinearSchedule(1e-3)(0.0) == 0.0
+    # a 1-step budget: SB3 still collects one 64-step rollout, and its update sees
+    # progress_remaining = 1 - 64 = -63 (rl-zoo3's schedule: lr = -0.063, gradient ascent)
+    venv = make_sb3_vec_env(2, seed=0, task="suppress", max_periods=2)
+    model = make_model("ppo", {"n_steps": 32, "batch_size": 64, "learning_rate": "lin_1e-3"}, venv, 0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(1)
+    assert model.num_timesteps == 64
+    assert model.policy.optimizer.param_groups[0]["lr"] == 0.0
+    after = list(model.policy.parameters())
+    assert all(torch.equal(a, b) for a, b in zip(before, after))  # lr 0: Adam leaves them as they were
