@@ -2,7 +2,7 @@
 ceilings (env only, policy only), every ratio taken in this run.
 
     python benchmarks/bench_train.py [--tasks suppress jump noninvasive] [--seeds 0,1,2]
-                                     [--tts-configs new] [--quick]
+                                     [--tts-configs [old] [prev] new] [--quick]
 
 **Time-to-solution** of a task and configuration is the wall time of
 [`agents.train.train`][agents.train.train] (what ``dwo train --task X`` runs, in this process: model and envs
@@ -30,8 +30,9 @@ The judge evaluates through [`agents.rollout.numpy_policy`][agents.rollout] (the
 in numpy; the same statistics as ``predict``, tested).
 
 **Throughput** (env-steps/s of ``train``, in alternating blocks, medians of ``--repeats``):
-the configuration before issue 19 (`OLD`, 16 envs, n_steps 512, batch 512, 10 epochs)
-against the tuned one of ``agents/hyperparams/ppo.yml``; the tuned one with torch's default
+the configuration before issue 19 (`OLD`, 16 envs, n_steps 512, batch 512, 10 epochs), the
+first tuning (`PREV`, 256 envs x 32 steps, tanh, SB3's Adam) and the tuned one of
+``agents/hyperparams/ppo.yml`` (``new``); the tuned one with torch's default
 thread count against one thread; a plain SB3 PPO (SB3's defaults on ``make_sb3_vec_env``) with
 torch's default threads against one thread (the README's note).
 
@@ -81,6 +82,15 @@ OLD = {
 }
 OLD["noninvasive"] = OLD["suppress"]
 
+#: The first tuning of issue 19 (agents/hyperparams/ppo.yml at commit 513efb9): 256 envs x 32
+#: steps, tanh 64x64, SB3's Adam; its env_kwargs are those of OLD.
+PREV = {
+    "suppress": dict(OLD["suppress"], n_envs=256, n_timesteps=2e6, n_steps=32, batch_size=1024, gamma=0.98,
+                     n_epochs=5, learning_rate=1e-3),
+    "jump": dict(OLD["jump"], n_envs=256, n_timesteps=1e6, n_steps=32, batch_size=2048, n_epochs=5,
+                 learning_rate=1e-3),
+}
+
 #: The shipped non-invasive agent's approach settings (its model card) used for its task here.
 NONINVASIVE = {"radius": 0.02, "time_weight": 0.01, "effort_scale": 1e-4, "log_std_init": -4.5,
                "gamma": 0.995, "mu": 0.24, "u_max": 0.1, "max_periods": 50}
@@ -122,7 +132,10 @@ def new_config(task):
 
 
 def config(task, which):
-    return copy.deepcopy(OLD[task]) if which == "old" else new_config(task)
+    """The configuration ``which`` ("old", "prev" or "new") of ``task``."""
+    if which == "new":
+        return new_config(task)
+    return copy.deepcopy({"old": OLD, "prev": PREV}[which][task])
 
 
 class Judge:
@@ -417,6 +430,11 @@ def numpy_vs_predict_us(hp, reps=300):
     return tuple(out)
 
 
+def _activation(cfg):
+    """The hidden activation named in ``cfg``'s policy_kwargs ("tanh", SB3's default, or "relu")."""
+    return "relu" if "ReLU" in str(cfg.get("policy_kwargs")) else "tanh"
+
+
 def _fmt_s(x):
     return "-" if x is None or not math.isfinite(x) else f"{x:.1f}"
 
@@ -430,7 +448,7 @@ def main(argv=None):
     ap.add_argument("--tasks", nargs="+", default=["suppress", "jump"],
                     choices=("suppress", "jump", "noninvasive"), help="tasks timed to solution")
     ap.add_argument("--seeds", default="0,1,2", help="training seeds of the time-to-solution runs")
-    ap.add_argument("--tts-configs", nargs="*", default=["new"], choices=("old", "new"),
+    ap.add_argument("--tts-configs", nargs="*", default=["new"], choices=("old", "prev", "new"),
                     help="configurations timed to solution (old: hours for three seeds on two cores)")
     ap.add_argument("--check-every", type=float, default=None, help="steps between judgements "
                     "(default: an eighth of the run)")
@@ -457,29 +475,33 @@ def main(argv=None):
     if not args.no_throughput:
         rates = {}
         print("\n== throughput (env-steps/s of train, medians of %d; same run)" % args.repeats)
-        print(f"{'task':<10}{'config':<30}{'steps/s':>10}{'vs old':>9}")
+        print(f"{'task':<10}{'config':<42}{'steps/s':>10}{'vs old':>9}")
         for task in tasks_tp:
-            old, new = config(task, "old"), config(task, "new")
-            rs = {"old": [], "new": [], "new, torch default threads": []}
-            b_old = int(old["n_envs"]) * int(old["n_steps"])
-            b_new = int(new["n_envs"]) * int(new["n_steps"])
-            s_old = b_old * (1 if quick else 6)
-            s_new = b_new * (1 if quick else max(1, round(6 * b_old / b_new * 4)))
+            cfgs = {w: config(task, w) for w in ("old", "prev", "new")}
+            rs = {"old": [], "prev": [], "new": [], "new, torch default threads": []}
+            b_old = int(cfgs["old"]["n_envs"]) * int(cfgs["old"]["n_steps"])
+
+            def n_steps_of(w):  # whole rollouts: 6 old ones, or about 24 old rollouts' worth of steps
+                b = int(cfgs[w]["n_envs"]) * int(cfgs[w]["n_steps"])
+                return b if quick else (6 * b if w == "old" else b * max(1, round(24 * b_old / b)))
+
             if quick:  # torch's default threads take minutes on a loaded machine
                 del rs["new, torch default threads"]
             for _ in range(args.repeats):
-                rs["old"].append(train_throughput(old, task, s_old))
-                rs["new"].append(train_throughput(new, task, s_new))
+                for w in ("old", "prev", "new"):
+                    rs[w].append(train_throughput(cfgs[w], task, n_steps_of(w)))
                 if not quick:
-                    rs["new, torch default threads"].append(train_throughput(new, task, s_new,
+                    rs["new, torch default threads"].append(train_throughput(cfgs["new"], task,
+                                                                             n_steps_of("new"),
                                                                              _DEFAULT_THREADS))
             base = float(np.median(rs["old"]))
             rates[task] = {k: float(np.median(v)) for k, v in rs.items()}
             for key, v in rs.items():
-                cfg = old if key == "old" else new
-                label = f"{key} ({cfg['n_envs']}x{cfg['n_steps']}, b{cfg['batch_size']}, e{cfg['n_epochs']})"
+                cfg = cfgs[key.split(",")[0]]
+                label = f"{key} ({cfg['n_envs']}x{cfg['n_steps']}, b{cfg['batch_size']}, e{cfg['n_epochs']}, " \
+                        f"{_activation(cfg)})"
                 med = float(np.median(v))
-                print(f"{task:<10}{label:<30}{med:>10.0f}{med / base:>8.2f}x", flush=True)
+                print(f"{task:<10}{label:<42}{med:>10.0f}{med / base:>8.2f}x", flush=True)
         if not quick:
             steps = 8192
             t1, td = [], []
@@ -493,7 +515,7 @@ def main(argv=None):
         print(f"{'task':<10}{'config':<8}{'env only':>12}{'policy fwd':>12}{'update':>12}{'policy':>12}"
               f"{'train':>10}{'train/min':>11}")
         for task in tasks_tp:
-            for which in ("old", "new"):
+            for which in ("old", "prev", "new"):
                 hp = config(task, which)
                 env = env_ceiling(int(hp["n_envs"]), hp["env_kwargs"], 20_000 if quick else 400_000)
                 f, u, c = policy_ceiling(hp, reps=1 if quick else args.repeats)
@@ -517,6 +539,9 @@ def main(argv=None):
         max_steps, check_every, tts_tasks = 1, 10**12, args.tasks[:1]
     for task in tts_tasks:
         for which in args.tts_configs:
+            if which == "prev" and task not in PREV:  # the approach kept its own settings
+                print(f"{task:<12}{which:<7}  (the same configuration as new: the approach's own settings)")
+                continue
             firsts, oks, rates = [], [], []
             for seed in seeds:
                 r = time_to_solution(task, config(task, which), seed, max_steps=max_steps,

@@ -5,14 +5,24 @@
 # suppress: chaotic open loop at mu = 0.24; effort_weight 3 found by a small search (effort 0.5:
 # RMS 0.012; 3: 0.0072 at gamma 0.99, 0.0065 at 0.995; 10: no regularization; 16 envs x 512 steps,
 # batch 512, 10 epochs, lr 3e-4, 4e6 steps then).
-# Tuned for wall time on 2 cores (issue 19, benchmarks/bench_train.py): 256 envs x 32 steps, batch
-# 1024, 5 epochs, lr 1e-3 and gamma 0.98 met the criterion (>= 90% regular with RMS u <= 0.01 on the
-# 32 held-out starts) for seeds 0-2 at 1.5e6, 1.5e6 and 1.25e6 steps (judged every 2.5e5); with
-# gamma 0.995 (and 512 x 32, batch 4096, 4 epochs; or 256 x 32, batch 2048, or energy shaping 5)
-# no start was regular by 1.5e6-2e6 steps (seed 0); lin_1e-3 missed it for seed 0 by 2e6.
-# bench_train at load ~4: first pass 61.4, 58.2, 47.3 s of training (seeds 0-2), ~25k steps/s; the
-# model after 2e6 steps (more margin for seeds 0 and 1: RMS u 0.0038, 0.0043) passes for seeds 0 and
-# 1 but not 2 (regular 0.75; it passed at 1.25e6): `dwo train --eval-freq 250000` keeps best_model.zip.
+# Tuned for wall time on 2 cores (issue 19, benchmarks/bench_train.py), first: 256 envs x 32 steps,
+# batch 1024, 5 epochs, lr 1e-3 and gamma 0.98 met the criterion (>= 90% regular with RMS u <= 0.01 on the
+# 32 held-out starts) for seeds 0-2 at 1.5e6, 1.5e6 and 1.25e6 steps (47-61 s at ~25k steps/s, load ~4),
+# but seed 2's model after 2e6 steps failed it (regular 0.75); gamma 0.995 learned nothing by 2e6.
+# Second (this entry): the update is compute-bound (per 1024-row minibatch of the 64x64 tanh nets on
+# one core: forward 1.8 ms, of which the tanh 1 ms; backward 1.8 ms; SB3's Adam 1.1 ms), so ReLU
+# hidden units (torch's tanh costs 20x a ReLU here), torch's fused Adam (the same update in one
+# kernel, 0.45 ms; on CPU from torch 2.4, the kit installs 2.13; eps 1e-5 is SB3's PPO default,
+# restated because optimizer_kwargs replaces it),
+# 3 epochs and lr 'lin_2e-3'. Seeds 0-2 first passed at 7.5e5, 7.5e5, 1e6 steps (15, 13, 16 s of
+# training at 53-61k steps/s, load ~1) and every check after but one (seed 1 at 1.5e6: RMS u
+# 0.0107); final RMS u 0.0043, 0.0062, 0.0053 (returns -195, -287, -236; the first tuning's final
+# models: 0.0038, 0.0043 and a fail; the card before issue 19: 0.0071). Measured and not taken:
+# 5 epochs with 'lin_1.5e-3' (first passes 13-25 s at ~33k steps/s, final RMS u 0.0041-0.0049);
+# batch 2048 with 'lin_2e-3' (~45k steps/s, first passes 15-27 s, final RMS u 0.0049-0.0068);
+# seed 0 only: tanh with batch 2048 and lr 2e-3 (first pass at 1e6 steps, 28 s; with 'lin_2e-3'
+# seed 0 failed); smaller tanh nets (32x32: RMS u above 0.01 at 2e6; 48x48: first pass at 1.5e6,
+# 46 s); tanh with batch 4096 or with 4 epochs (RMS u still ~0.012 at 2.5e6).
 DoubleWell-v0: &suppress
   n_envs: 256
   n_timesteps: !!float 2e6
@@ -21,12 +31,12 @@ DoubleWell-v0: &suppress
   batch_size: 1024
   gae_lambda: 0.95
   gamma: 0.98
-  n_epochs: 5
+  n_epochs: 3
   ent_coef: 0.0
-  learning_rate: !!float 1e-3
+  learning_rate: lin_2e-3
   clip_range: 0.2
   use_sde: False
-  policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  policy_kwargs: "dict(log_std_init=-1.0, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]), optimizer_kwargs=dict(eps=1e-5, fused=True))"
   env_kwargs:
     task: suppress
     mu: 0.24
@@ -44,6 +54,13 @@ DoubleWellSuppress-v0: *suppress
 # >= 99.6% of the switch commands within 5 periods for seeds 0-2 (first passing at 0.56e6-1e6).
 # Not longer: at 1.5e6 seeds 0 and 1 had lost it again (met 0.10, 0.14); a linear decay
 # (lin_1.5e-3) did not learn it by 1e6. dwo train's best_model.zip keeps the best anyway.
+# Second tuning: torch's fused Adam (the same update in one kernel; eps 1e-5 restated, SB3's PPO
+# default). Seeds 0-2 first passed at 1e6, 6.25e5, 5e5 steps (37, 20, 17 s, judged every 1.25e5;
+# load ~1) and their final models pass. ReLU hidden units (as for suppress) learned it sooner
+# (3.75e5-6.25e5 steps, 8-16 s, ~40k steps/s) but lost it again: seed 1's final model met 0.14 at
+# lr 1e-3, seed 2's 0.15 at 'lin_1e-3'; at lr 5e-4 seed 0 met 0.53 at 1e6 steps and first passed 8k steps later.
+# 3 epochs (as suppress, ~45-50k steps/s): no seed passed by 1e6 steps; in 2e6, seed 0 passed once
+# (at 1.25e6) and lost it again, seed 1 never passed.
 DoubleWellJump-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
@@ -60,7 +77,7 @@ DoubleWellJump-v0:
   sde_sample_freq: 4
   # squashed (tanh) actions: with plain clipping the effort penalty gives no gradient once the
   # mean leaves [-1, 1] and PPO keeps a chattering bang-bang hold
-  policy_kwargs: "dict(log_std_init=-0.5, squash_output=True, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  policy_kwargs: "dict(log_std_init=-0.5, squash_output=True, net_arch=dict(pi=[64, 64], vf=[64, 64]), optimizer_kwargs=dict(eps=1e-5, fused=True))"
   env_kwargs:
     task: jump
     mu: 0.05

@@ -31,7 +31,7 @@ def test_rl_zoo3_trains_with_the_tuned_hyperparameters(tmp_path, env_id, task):
     model = sb3.PPO.load(run / f"{env_id}.zip", device="cpu")
     hp = load_hyperparams("ppo", task)
     assert model.n_steps == hp["n_steps"]
-    assert model.gamma == hp["gamma"] == (0.99 if task == "jump" else 0.995)
+    assert model.gamma == hp["gamma"] == (0.99 if task == "jump" else 0.98)
     assert model.use_sde == hp["use_sde"] == (task == "jump")
     lr = hp["learning_rate"]
     if isinstance(lr, str):  # an rl-zoo3 linear schedule, lin_<initial>
@@ -40,6 +40,13 @@ def test_rl_zoo3_trains_with_the_tuned_hyperparameters(tmp_path, env_id, task):
     else:
         assert model.lr_schedule(1.0) == model.lr_schedule(0.0) == lr
     assert model.policy_kwargs["log_std_init"] == (-0.5 if task == "jump" else -1.0)
+    # the yml's activation and fused Adam reach rl-zoo3's model (its policy_kwargs eval knows nn)
+    import torch
+
+    assert model.policy_kwargs.get("activation_fn", torch.nn.Tanh) is (torch.nn.Tanh if task == "jump"
+                                                                        else torch.nn.ReLU)
+    opt = model.policy.optimizer
+    assert opt.defaults["fused"] is True and opt.defaults["eps"] == 1e-5
     if task == "jump":
         assert model.sde_sample_freq == hp["sde_sample_freq"] == 4
         assert model.policy_kwargs["squash_output"] is True
