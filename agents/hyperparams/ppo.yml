@@ -60,7 +60,10 @@ DoubleWellSuppress-v0: *suppress
 # (3.75e5-6.25e5 steps, 8-16 s, ~40k steps/s) but lost it again: seed 1's final model met 0.14 at
 # lr 1e-3, seed 2's 0.15 at 'lin_1e-3'; at lr 5e-4 seed 0 met 0.53 at 1e6 steps and first passed 8k steps later.
 # 3 epochs (as suppress, ~45-50k steps/s): no seed passed by 1e6 steps; in 2e6, seed 0 passed once
-# (at 1.25e6) and lost it again, seed 1 never passed.
+# (at 1.25e6) and lost it again, seed 1 never passed. 32x32 nets (56-69k steps/s): in 1e6 steps
+# with lr 1e-3 seed 1 passed once and no seed's final model passed; in 2e6 with 'lin_1.5e-3' all
+# three passed (at 7.5e5, 7.5e5, 1.25e6 steps; 14, 11, 18 s) but seed 0 lost it at 1e6 and for
+# good (met 0.05-0.11 after; the same with target_kl 0.03).
 DoubleWellJump-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
