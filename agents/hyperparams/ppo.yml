@@ -21,7 +21,7 @@
 # 5 epochs with 'lin_1.5e-3' (first passes 13-25 s at ~33k steps/s, final RMS u 0.0041-0.0049);
 # batch 2048 with 'lin_2e-3' (~45k steps/s, first passes 15-27 s, final RMS u 0.0049-0.0068);
 # seed 0 only: tanh with batch 2048 and lr 2e-3 (first pass at 1e6 steps, 28 s; with 'lin_2e-3'
-# seed 0 failed); smaller tanh nets (32x32: RMS u above 0.01 at 2e6; 48x48: first pass at 1.5e6,
+# seed 0 failed); smaller tanh nets (32x32, run with Adam's eps 1e-8 by mistake: RMS u above 0.01 at 2e6; 48x48: first pass at 1.5e6,
 # 46 s); tanh with batch 4096 or with 4 epochs (RMS u still ~0.012 at 2.5e6).
 DoubleWell-v0: &suppress
   n_envs: 256
