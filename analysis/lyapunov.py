@@ -313,7 +313,7 @@ def closed_loop_rollout(settings, x0s, v0s, policy, *, periods: int, transient: 
         (n,) bool, ``dt``, ``period`` and ``u_max``.
     """
     from dwo_env import core
-    from dwo_env.settings import EnvSettings
+    from dwo_env.settings import EnvSettings, target_wells
 
     if not isinstance(settings, EnvSettings):
         raise TypeError(f"settings: allowed an EnvSettings (dwo_env.settings.make_settings), got "
@@ -330,10 +330,10 @@ def closed_loop_rollout(settings, x0s, v0s, policy, *, periods: int, transient: 
     tr, n, spp, R = check_schedule(transient, periods - transient, m * nsub, None)
     x0, v0, _ = check_states(x0s, v0s)
     N = x0.size
-    tw = np.broadcast_to(np.asarray(target_well, dtype=np.float64), (N,)).copy()
-    if settings.task == "jump" and (np.asarray(target_well).dtype == bool
-                                    or not np.all(np.isin(tw, (-1.0, 1.0)))):
-        raise ValueError(f"target_well={target_well!r}: allowed -1 or +1 (per start)")
+    if settings.task == "jump":  # the vector env's check of its reset option
+        tw = target_wells(target_well, N, length="len(x0s)", where="")
+    else:
+        tw = np.broadcast_to(np.asarray(target_well, dtype=np.float64), (N,)).copy()
     check_stability(P, spp, x0, v0, u_max=settings.u_max)
     d0 = check_d0(d0, DEFAULT_D0_CLOSED)
     dc, ds = directions(N, seed)

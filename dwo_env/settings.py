@@ -27,7 +27,7 @@ from .validation import check_number, check_positive
 __all__ = ["EnvSettings", "make_settings", "DEFAULT_STEPS", "check_physics", "check_action",
            "melnikov_info", "RANDOMIZABLE", "MAX_STEP_COUNT", "MAX_PER_PERIOD", "MAX_WEIGHT",
            "MAX_BOUND", "SCALE_LIMIT", "DEPTH_LIMIT", "SettingsAttributes", "SETTING_ATTRIBUTES",
-           "as_real_array", "check_actions"]
+           "as_real_array", "check_actions", "target_wells"]
 
 _RESET_OPTIONS = ("x0", "v0", "t0", "target_well")
 
@@ -411,6 +411,27 @@ def check_action(action, u_max: float) -> tuple[float, float, bool]:
 
 
 _BIG = np.finfo(np.float64).max
+
+
+def target_wells(value, n: int, *, length: str = "num_envs", where: str = "reset option ") -> np.ndarray:
+    """``value``, the jump task's first commanded well (a number, or ``n`` of them; each -1 or
+    +1), as a float array of length ``n``: the check of the vector env's ``target_well`` reset
+    option, shared with the diagnostics' closed loop.
+
+    Raises ValueError for a bool or a string (not a well), a length other than 1 or ``n`` (the
+    message names ``length``) or a value other than -1 or +1.
+    """
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "iuf":  # a bool or a string is not a well (as the single env)
+        raise ValueError(f"target_well={value!r}: allowed -1 or +1 (a "
+                         f"number or an array of them; got dtype {raw.dtype})")
+    try:
+        tw = np.broadcast_to(raw.astype(float), (n,))
+    except ValueError:
+        raise ValueError(f"{where}target_well must be a scalar or have length {length}={n}") from None
+    if not np.all(np.isin(tw, (-1.0, 1.0))):
+        raise ValueError(f"target_well={value!r}: allowed -1 or +1")
+    return tw.copy()
 
 
 def as_real_array(value, name: str = "action", what: str | None = None) -> np.ndarray:

@@ -14,7 +14,7 @@ from gymnasium.vector.utils import batch_space
 from . import core, tasks
 from .params import FIELDS, OscillatorParams
 from .settings import (_RESET_OPTIONS, MAX_STEP_COUNT, PHASE_LIMIT, SettingsAttributes, as_real_array,
-                       check_actions, make_settings, melnikov_info)
+                       check_actions, make_settings, melnikov_info, target_wells)
 from .validation import check_number, show
 
 __all__ = ["DoubleWellVectorEnv", "make_sb3_vec_env", "check_actions"]
@@ -245,18 +245,7 @@ class DoubleWellVectorEnv(SettingsAttributes, VectorEnv):
             t0 = _option_array(options, "t0", t0, idx, self._num_envs,
                                PHASE_LIMIT / self._params.omega, "1e12/omega")
             if "target_well" in options:
-                raw = np.asarray(options["target_well"])
-                if raw.dtype.kind not in "iuf":  # a bool or a string is not a well (as the single env)
-                    raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1 (a "
-                                     f"number or an array of them; got dtype {raw.dtype})")
-                try:
-                    tw = np.broadcast_to(raw.astype(float), (self._num_envs,))[idx]
-                except ValueError:
-                    raise ValueError("reset option target_well must be a scalar or have length "
-                                     f"num_envs={self._num_envs}") from None
-                if not np.all(np.isin(tw, (-1.0, 1.0))):
-                    raise ValueError(f"target_well={options['target_well']!r}: allowed -1 or +1")
-                tg0 = tw
+                tg0 = target_wells(options["target_well"], self._num_envs)[idx]
         core.reset_rows(self._state, idx, x0, v0, t0, tg0, self._params.omega)
 
     def _set_row(self, i: int, params):

@@ -344,3 +344,6 @@ def test_closed_loop_rollout_flags_a_start_that_leaves_the_box_and_checks_its_in
         with pytest.raises(ValueError, match="target_well"):
             closed_loop_rollout(make_settings(task="jump"), [0.0], [0.0], zero_policy, periods=60,
                                 target_well=bad, lyapunov=False)
+    with pytest.raises(ValueError, match=r"length len\(x0s\)=2"):  # one per start, or one for all
+        closed_loop_rollout(make_settings(task="jump"), [0.0, 0.1], [0.0, 0.0], zero_policy, periods=60,
+                            target_well=[1.0, -1.0, 1.0], lyapunov=False)
