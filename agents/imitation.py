@@ -60,9 +60,13 @@ def point_reflection(obs: np.ndarray) -> np.ndarray:
 
 
 def make_student(algo: str, env_kwargs: dict, *, net_arch=(64, 64), seed: int = 0,
-                 log_std_init: float = -2.0, activation: str = "tanh", **model_kwargs):
+                 log_std_init: float = -2.0, activation: str = "tanh", phase_grid=None, **model_kwargs):
     """An untrained SB3 model (``"ppo"`` or ``"sac"``, ``MlpPolicy``, CPU) on
     ``DoubleWell-v0(**env_kwargs)``'s spaces, its actor ``net_arch`` wide (the critic too).
+
+    ``phase_grid=(nodes, features)`` puts a [`agents.features.PhaseGridFeatures`][agents.features.PhaseGridFeatures]
+    extractor (learned feature grids over ``(x, v)``, one per control phase) in front of the
+    MLP; default ``None``: the MLP reads the raw observation.
 
     The model is bound to a one-env SB3 vector env of the task (so ``model.learn`` can fine-tune
     it; `dwo_env.vector_env.make_sb3_vec_env`); ``model_kwargs`` reach the SB3 constructor.
@@ -79,6 +83,13 @@ def make_student(algo: str, env_kwargs: dict, *, net_arch=(64, 64), seed: int = 
         raise ValueError(f"net_arch={net_arch!r}: allowed a non-empty sequence of positive widths")
     pk = {"activation_fn": acts[activation], "log_std_init": float(log_std_init)}
     pk["net_arch"] = dict(pi=arch, vf=arch) if algo == "ppo" else dict(pi=arch, qf=arch)
+    if phase_grid is not None:
+        from .features import PhaseGridFeatures  # lazy: imports torch
+
+        if not (isinstance(phase_grid, (tuple, list)) and len(phase_grid) == 2):
+            raise ValueError(f"phase_grid={phase_grid!r}: allowed None or (nodes, features)")
+        pk["features_extractor_class"] = PhaseGridFeatures
+        pk["features_extractor_kwargs"] = {"nodes": int(phase_grid[0]), "features": int(phase_grid[1])}
     venv = make_sb3_vec_env(1, seed=seed, info_keys=(), **env_kwargs)
     return algo_class(algo)("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, policy_kwargs=pk,
                             **model_kwargs)
@@ -128,7 +139,8 @@ def _regret_rows(m, kind, levels, Q, scale):
 
 def fit_actor(model, obs: np.ndarray, actions: np.ndarray, *, epochs: int = 10, batch_size: int = 512,
               lr: float = 1e-3, seed: int = 0, weights: np.ndarray | None = None,
-              costs: np.ndarray | None = None, levels: np.ndarray | None = None) -> float:
+              costs: np.ndarray | None = None, levels: np.ndarray | None = None,
+              lr_schedule: str = "constant") -> float:
     """Fit ``model``'s deterministic action to ``actions`` on ``obs`` (Adam, minibatches, in place).
 
     Parameters
@@ -138,6 +150,9 @@ def fit_actor(model, obs: np.ndarray, actions: np.ndarray, *, epochs: int = 10, 
     actions : ndarray (n,) or (n, 1)
         Normalized labels in [-1, 1].
     epochs, batch_size, lr : training settings (a fresh Adam each call).
+    lr_schedule : {"constant", "cosine"}
+        The learning rate over the call's minibatch steps: ``lr`` throughout, or cosine-annealed
+        from ``lr`` to 0 (``torch.optim.lr_scheduler.CosineAnnealingLR``).
     seed : int
         Seeds the minibatch order.
     weights : ndarray (n,), optional
@@ -160,6 +175,8 @@ def fit_actor(model, obs: np.ndarray, actions: np.ndarray, *, epochs: int = 10, 
     for name, val, low in (("epochs", epochs, 1), ("batch_size", batch_size, 1)):
         if not (isinstance(val, (int, np.integer)) and val >= low):
             raise ValueError(f"{name}={val!r}: allowed an integer >= {low}")
+    if lr_schedule not in ("constant", "cosine"):
+        raise ValueError(f"lr_schedule={lr_schedule!r}: allowed 'constant' or 'cosine'")
     obs = np.asarray(obs, dtype=np.float32)
     y = np.asarray(actions, dtype=np.float32).reshape(-1, 1)
     if obs.ndim != 2 or len(obs) != len(y) or len(obs) == 0:
@@ -171,6 +188,9 @@ def fit_actor(model, obs: np.ndarray, actions: np.ndarray, *, epochs: int = 10, 
     params = [p for name, p in policy.named_parameters()
               if not name.startswith(("value_net", "mlp_extractor.value_net", "critic", "vf_", "log_std"))]
     opt = torch.optim.Adam(params, lr=lr)
+    sched = None
+    if lr_schedule == "cosine":
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs * -(-len(obs) // batch_size))
     X, Y = torch.as_tensor(obs), torch.as_tensor(y)
     Qt = Lt = None
     if costs is not None:
@@ -199,6 +219,8 @@ def fit_actor(model, obs: np.ndarray, actions: np.ndarray, *, epochs: int = 10, 
             opt.zero_grad()
             loss.backward()
             opt.step()
+            if sched is not None:
+                sched.step()
             tot += loss.item() * len(idx)
             cnt += len(idx)
         last = tot / cnt
@@ -307,8 +329,8 @@ def dagger(teacher, model, env_kwargs: dict, *, iterations: int = 4, beta_decay:
            n_envs: int = 64, periods: float = 40.0, seed: int = 0, mirror: Callable | None = None,
            learner_states: Callable | None = None, costs: Callable | None = None,
            reset_options=None, epochs: int = 10, batch_size: int = 512,
-           lr: float = 1e-3, agree_tol: float = 0.5, progress: bool = True,
-           callback: Callable | None = None) -> DAggerResult:
+           lr: float = 1e-3, lr_schedule: str = "constant", agree_tol: float = 0.5,
+           progress: bool = True, callback: Callable | None = None) -> DAggerResult:
     """Train ``model``'s actor to imitate ``teacher`` by DAgger (module docstring).
 
     Parameters
@@ -342,7 +364,7 @@ def dagger(teacher, model, env_kwargs: dict, *, iterations: int = 4, beta_decay:
         ``obs -> (levels, Q (n, L))`` (`dp_costs`): fit the cost-to-go regret of the
         student's action instead of the squared error to the teacher's (AggreVaTe-style, see
         `fit_actor`); the teacher should be that DP's policy.
-    epochs, batch_size, lr : settings of `fit_actor` per iteration.
+    epochs, batch_size, lr, lr_schedule : settings of `fit_actor` per iteration.
     agree_tol : float
         Action difference counted as agreement.
     callback : callable, optional
@@ -397,7 +419,7 @@ def dagger(teacher, model, env_kwargs: dict, *, iterations: int = 4, beta_decay:
         row["samples"] = int(len(X))
         Q = None if costs is None else np.concatenate([q.reshape(-1, levels.size) for q in Qs])
         row["loss"] = fit_actor(model, X, Y, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed + i,
-                                costs=Q, levels=levels)
+                                costs=Q, levels=levels, lr_schedule=lr_schedule)
         row["seconds"] = time.perf_counter() - t0
         if callback is not None:
             callback(i, model, row)

@@ -93,6 +93,16 @@ def main(argv=None):
     frontier_rows = sorted(pts, key=lambda p: (p["locks"], -p["effort_weight"]))
     lines = [f"| {p['locks']} | {p['effort_weight']:g} | {p['captured_strict']:.2f} | {p['capture_time_strict_median']:g} | "
              f"{p['capture_time_median']:g} | {p['effort_median']:.3g} |" for p in frontier_rows]
+    grid = cfg.get("phase_grid")
+    n_params = sum(int(p.numel()) for p in model.policy.parameters())
+    student = (f"PPO's MlpPolicy, actor {cfg['net_arch']} ({cfg.get('activation', 'tanh')})"
+               + ("" if grid is None else
+                  f" behind agents.features.PhaseGridFeatures(nodes={grid['nodes']}, features={grid['features']}): "
+                  f"learned {grid['nodes']}x{grid['nodes']} feature grids over (x, v), one per control phase "
+                  f"(tile coding with learned entries), read bilinearly, next to x, v, cos, sin")
+               + f"; {n_params:,} parameters (critic included), the fit's learning rate "
+               f"{cfg['dagger']['lr']:g} ({cfg['dagger'].get('lr_schedule', 'constant')}) in minibatches of "
+               f"{cfg['dagger']['batch_size']}, {cfg['dagger']['epochs']} epochs per iteration.")
     history = (f"Imitation of the DP, no RL: DAgger (agents.imitation.dagger, {cfg['dagger']['iterations']} "
                f"iterations of {cfg['dagger']['n_envs']} envs x {cfg['dagger']['periods']:g} periods; the first "
                f"rolls out the teacher, the others the student; {cfg['dagger']['samples']:,} labelled states, "
@@ -102,11 +112,13 @@ def main(argv=None):
                f"R = {cfg['locks'][0]['R']:g} (fast locks: closed-loop multipliers <= 7e-4 per period, "
                f"against 0.41 for the tuned R = 1000). The learner acts outside the locks' neighbourhoods "
                f"only; inside them the locks act, and the force vanishes on the orbit. "
+               f"The student: {student} "
                f"Agreement with the teacher on the student's own states, per iteration: "
                + ", ".join(f"{h['agreement']:.2f}" for h in cfg["dagger"]["history"]) + ".")
     meta = {"algo": "ppo", "kind": "ogy_lock", "task": "suppress", "name": NAME,
             "env_kwargs": {"task": "suppress", **SUPPRESS_KW}, "locks": cfg["locks"],
             "hyperparams": {"method": "dagger", "teacher": teacher, "net_arch": cfg["net_arch"],
+                            "activation": cfg.get("activation", "tanh"), "phase_grid": grid,
                             "log_std_init": cfg["log_std_init"], "dagger": cfg["dagger"]},
             "n_timesteps": 0, "seed": cfg["seed"], "wall_s": float(sum(cfg["wall_s"].values())),
             "reproduce": f"python {cfg['command']} && python scripts/package_suppress_fast.py {run}",
@@ -114,7 +126,11 @@ def main(argv=None):
             "evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000,
                            "metrics": {k: (None if isinstance(v, float) and math.isnan(v) else v)
                                        for k, v in res.metrics.items()},
-                           "per_start": per_start},
+                           "per_start": per_start,
+                           "intervals": "95%: Student t for means (agents.stats.t_interval), Wilson for "
+                                        "proportions (agents.evaluate.wilson_interval); null where a column "
+                                        "has no spread; per_start holds the values they were computed from "
+                                        "(null: non-finite)"},
             "frontier": {"evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000},
                          "agent": m, "source": f"{args.frontier} (part b: the sweeps of both lock sets together)",
                          "rule": "strict capture (strobe repeat within 1e-5, |u| <= 1e-4 from then on); "

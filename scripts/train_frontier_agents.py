@@ -88,6 +88,16 @@ def _arch(s: str):
     return arch
 
 
+def _grid_spec(s: str):
+    try:
+        nodes, feats = (int(k) for k in s.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--phase-grid {s!r}: NODESxFEATURES, e.g. 128x8") from None
+    if nodes < 2 or feats < 1:
+        raise argparse.ArgumentTypeError(f"--phase-grid {s!r}: nodes >= 2 and features >= 1")
+    return (nodes, feats)
+
+
 # ------------------------------------------------------------------------------------ jump
 def jump_metrics(policy, kw, args, name):
     from agents.evaluate import evaluate
@@ -312,7 +322,8 @@ def train_suppress(args, out: Path):
 
     train_kw = {"task": "suppress", **SUPPRESS_KW}
     model = make_student("ppo", train_kw, net_arch=args.net_arch, seed=args.seed,
-                         log_std_init=args.log_std_init)
+                         log_std_init=args.log_std_init, activation=args.activation,
+                         phase_grid=args.phase_grid)
 
     def cb(i, m, row):
         _log(f"suppress DAgger {row}")
@@ -350,7 +361,7 @@ def train_suppress(args, out: Path):
                  periods=args.periods_suppress, seed=args.seed, mirror=point_reflection,
                  learner_states=learner_states, reset_options=reset_options if args.near_starts > 0 else None,
                  costs=costs, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                 progress=not args.no_progress, callback=cb)
+                 lr_schedule=args.lr_schedule, progress=not args.no_progress, callback=cb)
     model.save(run / "model.zip")
     from stable_baselines3 import PPO
 
@@ -395,10 +406,13 @@ def train_suppress(args, out: Path):
                        "gate": "the DP approach where its cost-to-go <= lam * gate_periods * T, u = 0 "
                                "elsewhere (GatedApproach); 0: everywhere"},
            "locks": spec, "net_arch": args.net_arch, "log_std_init": args.log_std_init, "seed": args.seed,
+           "activation": args.activation,
+           "phase_grid": None if args.phase_grid is None else {"nodes": args.phase_grid[0],
+                                                                 "features": args.phase_grid[1]},
            "dagger": {"iterations": args.iterations, "n_envs": args.n_envs_suppress,
                       "periods": args.periods_suppress, "near_starts": args.near_starts,
                       "near_sigma": args.near_sigma, "epochs": args.epochs, "batch_size": args.batch_size,
-                      "lr": args.lr, "rollout_seeds": f"seed + 10000*(i + 1) + env, i = 0..{args.iterations - 1}",
+                      "lr": args.lr, "lr_schedule": args.lr_schedule, "rollout_seeds": f"seed + 10000*(i + 1) + env, i = 0..{args.iterations - 1}",
                       "samples": int(len(res.obs)), "history": res.history},
            "wall_s": {"teacher": solve_s, "dagger": res.wall_s}, "command": " ".join(sys.argv)}
     _write(run / "config.json", cfg)
@@ -417,10 +431,16 @@ def main(argv=None):
     ap.add_argument("--grid", type=int, default=301, help="DP grid side (nodes per axis)")
     ap.add_argument("--net-arch", type=_arch, default=[64, 64], help="actor (and critic) widths, e.g. 64x64")
     ap.add_argument("--log-std-init", type=float, default=-2.0, help="PPO log std (unused by the imitation)")
+    ap.add_argument("--activation", choices=("tanh", "relu"), default="tanh", help="the MLP's activation")
+    ap.add_argument("--phase-grid", type=_grid_spec, default=None, metavar="NODESxFEATURES",
+                    help="suppress: a learned feature grid per control phase in front of the MLP "
+                         "(agents.features.PhaseGridFeatures), e.g. 128x8; default none (the raw observation)")
     ap.add_argument("--iterations", type=int, default=5, help="DAgger iterations")
     ap.add_argument("--epochs", type=int, default=10, help="fit epochs per DAgger iteration")
     ap.add_argument("--batch-size", type=int, default=512, help="fit minibatch size")
     ap.add_argument("--lr", type=float, default=1e-3, help="fit learning rate (Adam)")
+    ap.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant",
+                    help="the fit's learning rate within each DAgger iteration")
     ap.add_argument("--n-envs", type=int, default=64, help="jump: envs per DAgger rollout")
     ap.add_argument("--periods-jump", type=float, default=40.0, help="jump: periods per DAgger rollout")
     ap.add_argument("--n-envs-suppress", type=int, default=256, help="suppress: envs per DAgger rollout")
