@@ -23,6 +23,13 @@
 # seed 0 only: tanh with batch 2048 and lr 2e-3 (first pass at 1e6 steps, 28 s; with 'lin_2e-3'
 # seed 0 failed); smaller tanh nets (32x32, run with Adam's eps 1e-8 by mistake: RMS u above 0.01 at 2e6; 48x48: first pass at 1.5e6,
 # 46 s); tanh with batch 4096 or with 4 epochs (RMS u still ~0.012 at 2.5e6).
+# Final quality against the card (issue 19, docs/agents.md: seed 0, 2e6 steps, one change at a
+# time): this entry's models spend more force than the card's (RMS u 0.0043 / 0.0062 / 0.0053 for
+# seeds 0-2 against 0.0037) at the same return (-195 / -287 / -236 against -212); 4e6 steps, tanh,
+# 4 or 5 epochs, lr 1e-3 or lin_1e-3, eps 1e-8, log_std_init -2, a 128x128 actor, gae_lambda 0.98
+# and SiLU were all worse on seed 0 (RMS u 0.0051-0.022), n_steps 64 with batch 2048 the same
+# (0.0044). Only the tanh, 5-epoch family reaches the card (the first tuning with lin_2e-3: 0.0035)
+# at ~33k steps/s, and its seed 2 failed after 2e6 steps (with the fused Adam).
 DoubleWell-v0: &suppress
   n_envs: 256
   n_timesteps: !!float 2e6
