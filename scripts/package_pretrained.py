@@ -35,6 +35,10 @@ from pathlib import Path
 import yaml
 
 OUT = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+#: How a card's intervals were computed (``evaluation.intervals``).
+INTERVALS = ("95%: Student t for means (agents.stats.t_interval), Wilson for proportions "
+             "(agents.evaluate.wilson_interval); null where a column has no spread; "
+             "per_start holds the values they were computed from (null: non-finite)")
 
 
 
@@ -148,9 +152,7 @@ def reinterval(name: str) -> dict:
     per_start = {k: [float(x) if math.isfinite(x) else None for x in np.asarray(v, dtype=float)]
                  for k, v in res.per_ic.items() if np.ndim(v) == 1 and len(v) == ev["n"]}
     ev = dict(ev, metrics=_json_safe(res.metrics), per_start=per_start,
-              intervals="95%: Student t for means (agents.stats.t_interval), Wilson for proportions "
-                        "(agents.evaluate.wilson_interval); null where a column has no spread; "
-                        "per_start holds the values they were computed from (null: non-finite)")
+              intervals=INTERVALS)
     meta = dict(meta, evaluation=ev)
     md = OUT / f"{name}.md"
     text = md.read_text()

@@ -53,6 +53,7 @@ def main(argv=None):
 
     torch.set_num_threads(1)
     sys.path.insert(0, str(ROOT / "scripts"))
+    from package_pretrained import INTERVALS
     from train_frontier_agents import SUPPRESS_KW, frontier_effort, suppress_metrics
     from stable_baselines3 import PPO
 
@@ -127,10 +128,7 @@ def main(argv=None):
                            "metrics": {k: (None if isinstance(v, float) and math.isnan(v) else v)
                                        for k, v in res.metrics.items()},
                            "per_start": per_start,
-                           "intervals": "95%: Student t for means (agents.stats.t_interval), Wilson for "
-                                        "proportions (agents.evaluate.wilson_interval); null where a column "
-                                        "has no spread; per_start holds the values they were computed from "
-                                        "(null: non-finite)"},
+                           "intervals": INTERVALS},
             "frontier": {"evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000},
                          "agent": m, "source": f"{args.frontier} (part b: the sweeps of both lock sets together)",
                          "rule": "strict capture (strobe repeat within 1e-5, |u| <= 1e-4 from then on); "

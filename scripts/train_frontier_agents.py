@@ -78,24 +78,25 @@ def _write(path: Path, obj):
     path.write_text(json.dumps(_json(obj), indent=2))
 
 
-def _arch(s: str):
+def _widths(s: str, flag: str, example: str) -> list[int]:
     try:
-        arch = [int(k) for k in s.lower().split("x")]
+        out = [int(k) for k in s.lower().split("x")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--net-arch {s!r}: widths joined by 'x', e.g. 64x64") from None
-    if not arch or min(arch) < 1:
-        raise argparse.ArgumentTypeError(f"--net-arch {s!r}: positive widths")
-    return arch
+        raise argparse.ArgumentTypeError(f"{flag} {s!r}: integers joined by 'x', e.g. {example}") from None
+    if not out or min(out) < 1:
+        raise argparse.ArgumentTypeError(f"{flag} {s!r}: positive integers")
+    return out
+
+
+def _arch(s: str):
+    return _widths(s, "--net-arch", "64x64")
 
 
 def _grid_spec(s: str):
-    try:
-        nodes, feats = (int(k) for k in s.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--phase-grid {s!r}: NODESxFEATURES, e.g. 128x8") from None
-    if nodes < 2 or feats < 1:
-        raise argparse.ArgumentTypeError(f"--phase-grid {s!r}: nodes >= 2 and features >= 1")
-    return (nodes, feats)
+    spec = _widths(s, "--phase-grid", "96x4")
+    if len(spec) != 2 or spec[0] < 2:
+        raise argparse.ArgumentTypeError(f"--phase-grid {s!r}: NODESxFEATURES with nodes >= 2, e.g. 96x4")
+    return tuple(spec)
 
 
 # ------------------------------------------------------------------------------------ jump
@@ -434,7 +435,7 @@ def main(argv=None):
     ap.add_argument("--activation", choices=("tanh", "relu"), default="tanh", help="the MLP's activation")
     ap.add_argument("--phase-grid", type=_grid_spec, default=None, metavar="NODESxFEATURES",
                     help="suppress: a learned feature grid per control phase in front of the MLP "
-                         "(agents.features.PhaseGridFeatures), e.g. 128x8; default none (the raw observation)")
+                         "(agents.features.PhaseGridFeatures), e.g. 96x4; default none (the raw observation)")
     ap.add_argument("--iterations", type=int, default=5, help="DAgger iterations")
     ap.add_argument("--epochs", type=int, default=10, help="fit epochs per DAgger iteration")
     ap.add_argument("--batch-size", type=int, default=512, help="fit minibatch size")
