@@ -26,10 +26,11 @@
 # Final quality against the card (issue 19, docs/agents.md: seed 0, 2e6 steps, one change at a
 # time): this entry's models spend more force than the card's (RMS u 0.0043 / 0.0062 / 0.0053 for
 # seeds 0-2 against 0.0037) at the same return (-195 / -287 / -236 against -212); 4e6 steps, tanh,
-# 4 or 5 epochs, lr 1e-3 or lin_1e-3, eps 1e-8, log_std_init -2, a 128x128 actor, gae_lambda 0.98
-# and SiLU were all worse on seed 0 (RMS u 0.0051-0.022), n_steps 64 with batch 2048 the same
-# (0.0044). Only the tanh, 5-epoch family reaches the card (the first tuning with lin_2e-3: 0.0035)
-# at ~33k steps/s, and its seed 2 failed after 2e6 steps (with the fused Adam).
+# 4 or 5 epochs, lr 1e-3 or lin_1e-3, eps 1e-8, log_std_init -2, a 128x128 actor, gae_lambda 0.98,
+# SiLU, gamma 0.99 and clip_range 0.1 were all worse on seed 0 (RMS u 0.0051-0.022), n_steps 64
+# with batch 2048 and batch 512 the same (0.0044, 0.0042). Only the tanh, 5-epoch family reaches
+# the card (the first tuning with lin_2e-3: 0.0035) at ~33k steps/s, and its seed 2 failed after
+# 2e6 steps (with the fused Adam).
 DoubleWell-v0: &suppress
   n_envs: 256
   n_timesteps: !!float 2e6
@@ -70,7 +71,10 @@ DoubleWellSuppress-v0: *suppress
 # (at 1.25e6) and lost it again, seed 1 never passed. 32x32 nets (56-69k steps/s): in 1e6 steps
 # with lr 1e-3 seed 1 passed once and no seed's final model passed; in 2e6 with 'lin_1.5e-3' all
 # three passed (at 7.5e5, 7.5e5, 1.25e6 steps; 14, 11, 18 s) but seed 0 lost it at 1e6 and for
-# good (met 0.05-0.11 after; the same with target_kl 0.03).
+# good (met 0.05-0.11 after; the same with target_kl 0.03). Against the card (old configuration,
+# 2e6 steps: met 1.00, switch 1.55 periods, return 7721), this entry's final models, seeds 0-2: met
+# 0.9975-0.9994, switch 1.75-2.25, return 6586-7679; seed 0 over 2e6 steps: met 0.51 at lr 1e-3,
+# 0.35 at lin_1e-3, 0.03 at lin_2e-3.
 DoubleWellJump-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
