@@ -31,6 +31,8 @@
 # with batch 2048 and batch 512 the same (0.0044, 0.0042). Only the tanh, 5-epoch family reaches
 # the card (the first tuning with lin_2e-3: 0.0035) at ~33k steps/s, and its seed 2 failed after
 # 2e6 steps (with the fused Adam).
+# Over seeds 0-7: this entry passes 8/8 (median return -279, median RMS u 0.0064), the first
+# tuning 7/8 (-306, 0.0054): the card is the best of the first tuning's 8 seeds.
 DoubleWell-v0: &suppress
   n_envs: 256
   n_timesteps: !!float 2e6
