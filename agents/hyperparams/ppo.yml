@@ -77,6 +77,8 @@ DoubleWellSuppress-v0: *suppress
 # 2e6 steps: met 1.00, switch 1.55 periods, return 7721), this entry's final models, seeds 0-2: met
 # 0.9975-0.9994, switch 1.75-2.25, return 6586-7679; seed 0 over 2e6 steps: met 0.51 at lr 1e-3,
 # 0.35 at lin_1e-3, 0.03 at lin_2e-3.
+# 48x48 nets: seeds 0-2 all pass (met 0.9975-1.00, switch 1.75-2.35) but at 41-44k steps/s
+# against this entry's 40-43k in the same session: the per-minibatch work, not the width, sets it.
 DoubleWellJump-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
