@@ -29,6 +29,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from dwo_env.settings import CONTROL_STEPS_PER_PERIOD
+from dwo_env.validation import check_int
 
 __all__ = ["PhaseGridFeatures"]
 
@@ -67,15 +68,14 @@ class PhaseGridFeatures(BaseFeaturesExtractor):
                 and observation_space.shape[0] >= 4):
             raise ValueError(f"observation_space={observation_space!r}: allowed a 1-d Box of >= 4 columns "
                              "(x, v, cos, sin, ...)")
-        for name, val, low in (("nodes", nodes, 2), ("features", features, 1),
-                               ("control_steps_per_period", control_steps_per_period, 1)):
-            if not (isinstance(val, int) and not isinstance(val, bool) and val >= low):
-                raise ValueError(f"{name}={val!r}: allowed an integer >= {low}")
+        nodes = check_int("nodes", nodes, low=2)
+        features = check_int("features", features, low=1)
+        control_steps_per_period = check_int("control_steps_per_period", control_steps_per_period, low=1)
         for name, (lo, hi) in (("x_range", x_range), ("v_range", v_range)):
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise ValueError(f"{name}={(lo, hi)!r}: allowed finite (low, high) with low < high")
         super().__init__(observation_space, features + 4)
-        self.nodes, self.n_features, self.m = int(nodes), int(features), int(control_steps_per_period)
+        self.nodes, self.n_features, self.m = nodes, features, control_steps_per_period
         self.x_range, self.v_range = (float(x_range[0]), float(x_range[1])), (float(v_range[0]), float(v_range[1]))
         self.table = nn.Parameter(torch.zeros(self.m * self.nodes * self.nodes, self.n_features))
 

@@ -89,7 +89,7 @@ def make_student(algo: str, env_kwargs: dict, *, net_arch=(64, 64), seed: int = 
         if not (isinstance(phase_grid, (tuple, list)) and len(phase_grid) == 2):
             raise ValueError(f"phase_grid={phase_grid!r}: allowed None or (nodes, features)")
         pk["features_extractor_class"] = PhaseGridFeatures
-        pk["features_extractor_kwargs"] = {"nodes": int(phase_grid[0]), "features": int(phase_grid[1])}
+        pk["features_extractor_kwargs"] = {"nodes": phase_grid[0], "features": phase_grid[1]}
     venv = make_sb3_vec_env(1, seed=seed, info_keys=(), **env_kwargs)
     return algo_class(algo)("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, policy_kwargs=pk,
                             **model_kwargs)

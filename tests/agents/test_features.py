@@ -70,6 +70,8 @@ def test_bad_settings_are_refused():
         PhaseGridFeatures(gym.spaces.Box(-1, 1, (3,), np.float32))
     with pytest.raises(ValueError, match="phase_grid"):
         make_student("ppo", KW, phase_grid=128)
+    with pytest.raises(TypeError, match="nodes"):  # not truncated to 96
+        make_student("ppo", KW, phase_grid=(96.5, 4))
     model = make_student("ppo", KW, net_arch=(8,))
     with pytest.raises(ValueError, match="lr_schedule"):
         fit_actor(model, np.zeros((4, 6)), np.zeros(4), lr_schedule="linear")
