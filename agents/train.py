@@ -44,12 +44,15 @@ __all__ = ["load_hyperparams", "train", "make_model", "LinearSchedule", "widen_i
 
 
 def algo_class(algo: str):
-    """The stable-baselines3 class of ``algo`` ("ppo", "sac" or "td3")."""
+    """The stable-baselines3 class of ``algo`` ("ppo", "sac" or "td3"); for "ppo",
+    [`FastPPO`][agents.fast_ppo.FastPPO] (SB3's PPO with the same update, computed faster)."""
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r}: allowed {ALGOS}")
     import stable_baselines3 as sb3  # lazy: an optional extra, needed only here
 
-    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+    from .fast_ppo import FastPPO
+
+    return {"ppo": FastPPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
 #: task -> the registered env id whose entry in the hyperparameter files is the task's

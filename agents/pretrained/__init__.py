@@ -320,7 +320,7 @@ def load(name: str, directory: str | os.PathLike | None = None):
         model = cls.load(path, device="cpu")
     except Exception as exc:  # noqa: BLE001 (SB3 raises anything from a bad archive)
         raise PretrainedError(f"pretrained agent {name!r}: {path.name} cannot be loaded as a "
-                              f"{cls.__name__} model ({type(exc).__name__}: {exc})") from exc
+                              f"{meta['algo'].upper()} model ({type(exc).__name__}: {exc})") from exc
     _check_spaces(name, meta, model)
     _check_weights(name, model)
     if meta["kind"] == "ogy_lock":
