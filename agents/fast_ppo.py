@@ -1,11 +1,13 @@
 """[`FastPPO`][agents.fast_ppo.FastPPO]: SB3's PPO with a leaner update loop (issue 19).
 
-SB3's ``PPO.train`` spends about a third of each minibatch of the kit's jump configuration
-(2048 rows, 64x64 networks, one core) outside the networks' arithmetic: copying the six
-minibatch arrays out of the rollout buffer into new tensors, building a ``torch.distributions``
-object, inverting the tanh squash of the stored actions and its log-det correction (constants of
-the rollout, recomputed every minibatch), and a Python sync per logged scalar.
-``FastPPO.train`` computes the same update with those constants hoisted out of the minibatch loop:
+SB3's ``PPO.train`` spends part of each minibatch outside the networks' arithmetic: copying the
+six minibatch arrays out of the rollout buffer into new tensors, building a
+``torch.distributions`` object, inverting the tanh squash of the stored actions and its log-det
+correction (constants of the rollout, recomputed every minibatch), and a Python sync per logged
+scalar. On the kit's jump configuration (2048-row minibatches, 64x64 networks, one core) that is
+a small part, the networks' forward and backward dominate: ``FastPPO.train`` took 3-11% less
+time than ``PPO.train`` on the same rollout (issue 19). It computes the same update with those
+constants hoisted out of the minibatch loop:
 
 * the rollout buffer is flattened exactly as ``RolloutBuffer.get`` does and turned into tensors
   once per update; each minibatch is an index into them (the same ``np.random.permutation`` per
