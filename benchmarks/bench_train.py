@@ -32,7 +32,9 @@ in numpy; the same statistics as ``predict``, tested).
 **Throughput** (env-steps/s of ``train``, in alternating blocks, medians of ``--repeats``):
 the configuration before issue 19 (`OLD`, 16 envs, n_steps 512, batch 512, 10 epochs), the
 first tuning (`PREV`, 256 envs x 32 steps, tanh, SB3's Adam) and the tuned one of
-``agents/hyperparams/ppo.yml`` (``new``); the tuned one with torch's default
+``agents/hyperparams/ppo.yml`` (``new``), all trained by the kit's
+[`FastPPO`][agents.fast_ppo.FastPPO]; the tuned one with SB3's own ``PPO.train`` (the same update,
+bitwise: the ratio is FastPPO's gain); the tuned one with torch's default
 thread count against one thread; a plain SB3 PPO (SB3's defaults on ``make_sb3_vec_env``) with
 torch's default threads against one thread (the README's note).
 
@@ -57,6 +59,7 @@ import os
 import sys
 import tempfile
 import time
+import types
 import warnings
 from pathlib import Path
 
@@ -300,9 +303,10 @@ def _noninvasive_run(hp, seed, steps, check_every, stop_at_pass, out, record):
     return _finish("noninvasive", None, judge, record, train_s, stop_at_pass, model=model)
 
 
-def train_throughput(hp, task, steps, threads=None):
+def train_throughput(hp, task, steps, threads=None, sb3_update=False):
     """Env-steps/s of [`agents.train.train`][agents.train.train] with ``hp`` for ``steps`` steps (model and envs
-    built outside the clock: one rollout first, then ``steps`` timed)."""
+    built outside the clock: one rollout first, then ``steps`` timed); ``sb3_update``: with SB3's
+    ``PPO.train`` in place of [`FastPPO`][agents.fast_ppo.FastPPO]'s (the same update, bitwise)."""
     import torch  # noqa: F401
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -314,6 +318,10 @@ def train_throughput(hp, task, steps, threads=None):
     with torch_threads(threads):
         venv = VecMonitor(make_sb3_vec_env(int(hp["n_envs"]), seed=0, info_keys=(), **hp["env_kwargs"]))
         model = make_model("ppo", hp, venv, 0)
+        if sb3_update:
+            from stable_baselines3 import PPO
+
+            model.train = types.MethodType(PPO.train, model)
         model.learn(int(hp["n_envs"]) * int(hp["n_steps"]))  # warm-up rollout and update
         t0 = time.perf_counter()
         model.learn(steps, reset_num_timesteps=False)
@@ -475,10 +483,10 @@ def main(argv=None):
     if not args.no_throughput:
         rates = {}
         print("\n== throughput (env-steps/s of train, medians of %d; same run)" % args.repeats)
-        print(f"{'task':<10}{'config':<42}{'steps/s':>10}{'vs old':>9}")
+        print(f"{'task':<10}{'config':<52}{'steps/s':>10}{'vs old':>9}")
         for task in tasks_tp:
             cfgs = {w: config(task, w) for w in ("old", "prev", "new")}
-            rs = {"old": [], "prev": [], "new": [], "new, torch default threads": []}
+            rs = {"old": [], "prev": [], "new": [], "new, SB3's PPO.train": [], "new, torch default threads": []}
             b_old = int(cfgs["old"]["n_envs"]) * int(cfgs["old"]["n_steps"])
 
             def n_steps_of(w):  # whole rollouts: 6 old ones, or about 24 old rollouts' worth of steps
@@ -490,6 +498,8 @@ def main(argv=None):
             for _ in range(args.repeats):
                 for w in ("old", "prev", "new"):
                     rs[w].append(train_throughput(cfgs[w], task, n_steps_of(w)))
+                rs["new, SB3's PPO.train"].append(train_throughput(cfgs["new"], task, n_steps_of("new"),
+                                                                   sb3_update=True))
                 if not quick:
                     rs["new, torch default threads"].append(train_throughput(cfgs["new"], task,
                                                                              n_steps_of("new"),
@@ -501,7 +511,7 @@ def main(argv=None):
                 label = f"{key} ({cfg['n_envs']}x{cfg['n_steps']}, b{cfg['batch_size']}, e{cfg['n_epochs']}, " \
                         f"{_activation(cfg)})"
                 med = float(np.median(v))
-                print(f"{task:<10}{label:<42}{med:>10.0f}{med / base:>8.2f}x", flush=True)
+                print(f"{task:<10}{label:<52}{med:>10.0f}{med / base:>8.2f}x", flush=True)
         if not quick:
             steps = 8192
             t1, td = [], []
