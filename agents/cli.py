@@ -418,6 +418,10 @@ def cmd_reproduce(args):
     ev = card["evaluation"]
     n, periods = args.n or ev["n"], args.periods or ev["periods"]
     _check_horizon(args._parser, periods, args.transient)
+    # a card shipped from the run's best_model.zip: retrain with the same periodic evaluation
+    sel = card.get("selection")
+    model_file = sel["model"] if sel else "model.zip"
+    eval_kw = {k: sel[k] for k in ("eval_freq", "eval_n", "eval_periods", "eval_transient")} if sel else {}
     same_config = True
     if args.run:
         import yaml  # lazy: keeps the CLI's start fast
@@ -430,10 +434,13 @@ def cmd_reproduce(args):
         seed = json.loads((run / "args.json").read_text())["seed"]
         hp = {k: v for k, v in cfg.items() if k not in ("algo", "task", "env_kwargs", "n_timesteps")}
         card_hp = {k: v for k, v in card["hyperparams"].items() if k != "n_timesteps"}
+        run_eval = json.loads((run / "args.json").read_text()).get("eval")
         same_config = (cfg["algo"] == card["algo"] and cfg["task"] == card["task"] and seed == card["seed"]
-                       and hp == card_hp and cfg["env_kwargs"] == card["env_kwargs"])
+                       and hp == card_hp and cfg["env_kwargs"] == card["env_kwargs"]
+                       and (run_eval or {}) == eval_kw)
         if not same_config:
-            print(f"NOTE: {run} was not trained with the card's algo, seed, hyperparameters and env_kwargs")
+            print(f"NOTE: {run} was not trained with the card's algo, seed, hyperparameters, env_kwargs "
+                  "and periodic evaluation")
     exact = same_config and steps == int(card["n_timesteps"]) and n == ev["n"] and periods == ev["periods"]
     if not args.run:
         hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
@@ -445,8 +452,12 @@ def cmd_reproduce(args):
         run = train(card["algo"], card["task"], int(card["seed"]), config=hp, timesteps=steps, out=args.out,
                     name=f"reproduce_{args.name}_{time.strftime('%Y%m%d-%H%M%S')}",
                     progress_bar=not args.no_progress, command="dwo " + " ".join(args._argv),
-                    init_model=init_model)
-    model = algo_class(card["algo"]).load(run / "model.zip", device="cpu")
+                    init_model=init_model, **eval_kw)
+    if sel and not (Path(run) / model_file).exists():
+        print(f"NOTE: the card's model is the run's {model_file} (the best of evaluations every "
+              f"{sel['eval_freq']:,} steps); this run has none, so its final model.zip is checked")
+        exact, model_file = False, "model.zip"
+    model = algo_class(card["algo"]).load(Path(run) / model_file, device="cpu")
     res = evaluate(model, card["task"], env_kwargs=ev["env_kwargs"], name=f"reproduced {args.name}",
                    n=n, periods=periods, transient=args.transient, seed=ev["seed"])
     _save_result(res, run, "reproduce")

@@ -419,8 +419,11 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
         (run / "config.yml").write_text(yaml.safe_dump({"algo": algo, "task": task, **hp}, sort_keys=True))
         (run / "command.txt").write_text((command or " ".join(sys.argv)) + "\n")
         (run / "versions.json").write_text(json.dumps(_versions(), indent=2))
-        (run / "args.json").write_text(json.dumps({"algo": algo, "task": task, "seed": seed,
-                                                   "n_timesteps": n_timesteps}, indent=2))
+        first = {"algo": algo, "task": task, "seed": seed, "n_timesteps": n_timesteps}
+        if eval_freq:  # what chose best_model.zip: a card shipped from it records this (dwo reproduce)
+            first["eval"] = {"eval_freq": int(eval_freq), "eval_n": int(eval_n),
+                             "eval_periods": float(eval_periods), "eval_transient": int(eval_transient)}
+        (run / "args.json").write_text(json.dumps(first, indent=2))
     else:
         with open(run / "command.txt", "a") as f:
             f.write((command or " ".join(sys.argv)) + f"  # resumed at {done} steps\n")
@@ -435,7 +438,7 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
                 reset_num_timesteps=not start)
     wall = time.perf_counter() - t0
     model.save(run / "model.zip")
-    args = json.loads((run / "args.json").read_text()) if start else {}
+    args = json.loads((run / "args.json").read_text())  # the start's record (and a resumed run's totals)
     wall_total = wall + float(args.get("wall_s", 0.0))
     args.update({"algo": algo, "task": task, "seed": seed, "n_timesteps": int(model.num_timesteps),
                  "wall_s": wall_total, "steps_per_s": (model.num_timesteps - done) / wall})

@@ -55,6 +55,9 @@ def main(argv=None):
     ap.add_argument("--reinterval", nargs="+", default=None, metavar="NAME",
                     help="re-run the cards' evaluations and record their intervals")
     ap.add_argument("--name", default=None, help="file stem under agents/pretrained (default: the task)")
+    ap.add_argument("--model", default="model.zip", choices=("model.zip", "best_model.zip"),
+                    help="the run's final model, or the best of its periodic evaluations (dwo train "
+                         "--eval-freq; the card records how it was chosen, for dwo reproduce)")
     ap.add_argument("--extra", default=None, help="JSON file merged into the metadata (baselines, history)")
     args = ap.parse_args(argv)
     from agents.pretrained import write_card
@@ -79,7 +82,8 @@ def main(argv=None):
     cfg = yaml.safe_load((run / "config.yml").read_text())
     info = json.loads((run / "args.json").read_text())
     env_kwargs = dict(cfg["env_kwargs"])
-    model = algo_class(cfg["algo"]).load(run / "model.zip", device="cpu")
+    selection = _selection(run, args.model)
+    model = algo_class(cfg["algo"]).load(run / args.model, device="cpu")
     ekw = evaluation_kwargs(env_kwargs)
     res = evaluate(model, args.task, env_kwargs=ekw, name=f"{cfg['algo']} {args.task}", n=32, periods=500, seed=1000)
     table = format_table([res])
@@ -88,17 +92,23 @@ def main(argv=None):
             "n_timesteps": info["n_timesteps"], "seed": info["seed"], "wall_s": info["wall_s"],
             "source_run": run.name, "evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000,
                                                    "metrics": res.metrics}}
+    if selection:
+        meta["selection"] = selection
     if args.extra:
         meta.update(json.loads(Path(args.extra).read_text()))
     OUT.mkdir(parents=True, exist_ok=True)
-    shutil.copy(run / "model.zip", OUT / f"{name}.zip")
+    shutil.copy(run / args.model, OUT / f"{name}.zip")
     card = [f"# Pretrained `{name}` agent ({cfg['algo'].upper()}, task `{args.task}`)", "",
             f"* Task: `{args.task}`; trained with `gym.make(\"DoubleWell-v0\", **env_kwargs)`,",
             f"  env_kwargs = `{env_kwargs}`",
             f"* Steps: {info['n_timesteps']:,}; seed {info['seed']}; wall time {info['wall_s']:.0f} s "
             f"on the 2-core dev machine (torch single-threaded)",
             f"* Hyperparameters: `{meta['hyperparams']}`",
-            f"* Source run: `{run.name}` (config.yml, command.txt, versions.json there)", "",
+            f"* Source run: `{run.name}` (config.yml, command.txt, versions.json there)",
+            *([f"* Model: the run's `best_model.zip`, the best of its evaluations every "
+               f"{selection['eval_freq']:,} steps ({selection['eval_n']} starts, {selection['eval_periods']:g} "
+               f"periods; by `{selection['best']['metric']}`, ties by the return), taken at step "
+               f"{selection['best']['timesteps']:,}"] if selection else []), "",
             "## Evaluation (unshaped task, 32 initial conditions, 500 forcing periods, seed 1000)", "",
             "```", table, "```", ""]
     if "history" in meta:
@@ -107,6 +117,18 @@ def main(argv=None):
     write_card(name, meta, model, directory=OUT)      # last: checksums of the zip and the .md
     print(table)
     print(f"wrote {OUT}/{name}.zip, .json, .md")
+
+
+def _selection(run: Path, model_file: str) -> dict | None:
+    """How ``model_file`` was chosen: None for the final model; for ``best_model.zip`` the run's
+    periodic evaluation (``args.json``'s ``eval``) and the winning evaluation (``best.json``)."""
+    if model_file == "model.zip":
+        return None
+    info = json.loads((run / "args.json").read_text())
+    if "eval" not in info or not (run / "best.json").exists() or not (run / model_file).exists():
+        raise SystemExit(f"{run}: --model {model_file} needs a run trained with --eval-freq (args.json's "
+                         "eval, best.json and the file itself)")
+    return {"model": model_file, **info["eval"], "best": json.loads((run / "best.json").read_text())}
 
 
 def _unverified_card(name: str) -> dict:

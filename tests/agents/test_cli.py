@@ -287,3 +287,43 @@ def test_reproduce_passes_the_cards_warm_start_to_training(monkeypatch, tmp_path
     with pytest.raises(RuntimeError, match="stop"):
         main(["reproduce", "jump_sac_hold", "--steps", "256", "--no-progress", "--out", str(tmp_path)])
     assert seen["init_model"].name == "jump_sac.zip" and seen["init_model"].exists()
+
+
+def _best_model_card(monkeypatch, eval_freq):
+    """The suppress card as if shipped from a run's best_model.zip chosen every ``eval_freq`` steps."""
+    card = dict(pretrained.card("suppress"), selection={
+        "model": "best_model.zip", "eval_freq": eval_freq, "eval_n": 2, "eval_periods": 60.0,
+        "eval_transient": 10, "best": {"timesteps": eval_freq, "metric": "regular"}})
+    monkeypatch.setattr(pretrained, "card", lambda name, *a, **k: card)
+    return card
+
+
+def test_reproduce_retrains_a_best_model_card_with_its_evaluations(monkeypatch, tmp_path, capsys):
+    """A card shipped from best_model.zip is retrained with the same periodic evaluation (what
+    chose the model), and that run's best_model.zip is the one checked."""
+    import agents.train
+
+    _best_model_card(monkeypatch, 128)
+    seen = {}
+    real_train = agents.train.train
+
+    def spy_train(*args, **kw):
+        seen.update(kw)
+        return real_train(*args, **kw)
+
+    monkeypatch.setattr(agents.train, "train", spy_train)
+    assert main(["reproduce", "suppress", "--steps", "256", *_EVAL, "--no-progress", "--out", str(tmp_path)]) == 0
+    assert {k: seen[k] for k in ("eval_freq", "eval_n", "eval_periods", "eval_transient")} == {
+        "eval_freq": 128, "eval_n": 2, "eval_periods": 60.0, "eval_transient": 10}
+    (run,) = tmp_path.glob("reproduce_suppress_*")
+    assert (run / "best_model.zip").exists()
+    assert "final model.zip is checked" not in capsys.readouterr().out
+
+
+def test_reproduce_of_a_best_model_card_says_when_no_evaluation_ran(monkeypatch, tmp_path, capsys):
+    """A quick check shorter than the card's evaluation interval has no best_model.zip: it says so
+    and checks the final model (a quick check, exit status 0)."""
+    _best_model_card(monkeypatch, 10**6)
+    assert main(["reproduce", "suppress", "--steps", "256", *_EVAL, "--no-progress", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "this run has none, so its final model.zip is checked" in out and "do not apply" in out

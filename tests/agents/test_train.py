@@ -180,6 +180,9 @@ def test_periodic_evaluation_checkpoints_and_resume(tmp_path):
     best = json.loads((run / "best.json").read_text())
     assert best["metric"] == "regular" and best["timesteps"] in (256, 512)
     assert sb3.PPO.load(run / "best_model.zip", device="cpu").num_timesteps == best["timesteps"]
+    # what chose best_model.zip is recorded for a card shipped from it (dwo reproduce retrains with it)
+    assert json.loads((run / "args.json").read_text())["eval"] == {
+        "eval_freq": 256, "eval_n": 2, "eval_periods": 60.0, "eval_transient": 10}
     with open(run / "progress.csv") as f:
         assert "eval/regular" in f.readline()
     path, steps = latest_checkpoint(run)
