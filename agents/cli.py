@@ -414,7 +414,11 @@ def cmd_reproduce(args):
     if "reproduce" in card:  # not trained by `dwo train` (e.g. imitation of the DP controllers)
         print(f"{args.name} was not trained by `dwo train`; it is reproduced by:\n  {card['reproduce']}")
         return 2
-    steps = int(float(args.steps)) if args.steps else int(card["n_timesteps"])
+    # the training budget the card's run was given (its config's n_timesteps): a linear learning-rate
+    # schedule runs over it, so the same budget, not the steps SB3 ended at (a rollout past it), is
+    # what retrains the same model
+    budget = int(float(card["hyperparams"].get("n_timesteps", card["n_timesteps"])))
+    steps = int(float(args.steps)) if args.steps else budget
     ev = card["evaluation"]
     n, periods = args.n or ev["n"], args.periods or ev["periods"]
     _check_horizon(args._parser, periods, args.transient)
@@ -430,7 +434,7 @@ def cmd_reproduce(args):
         if not (run / "config.yml").exists():
             args._parser.error(f"--run {args.run}: not a run folder (no config.yml)")
         cfg = yaml.safe_load((run / "config.yml").read_text())
-        steps = int(json.loads((run / "args.json").read_text())["n_timesteps"])
+        steps = int(float(cfg.get("n_timesteps", json.loads((run / "args.json").read_text())["n_timesteps"])))
         seed = json.loads((run / "args.json").read_text())["seed"]
         hp = {k: v for k, v in cfg.items() if k not in ("algo", "task", "env_kwargs", "n_timesteps")}
         card_hp = {k: v for k, v in card["hyperparams"].items() if k != "n_timesteps"}
@@ -441,13 +445,13 @@ def cmd_reproduce(args):
         if not same_config:
             print(f"NOTE: {run} was not trained with the card's algo, seed, hyperparameters, env_kwargs "
                   "and periodic evaluation")
-    exact = same_config and steps == int(card["n_timesteps"]) and n == ev["n"] and periods == ev["periods"]
+    exact = same_config and steps == budget and n == ev["n"] and periods == ev["periods"]
     if not args.run:
         hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
         init_model = _warm_start(card, args.name)
         hp.pop("init_model", None)
         print(f"retraining {args.name}: {card['algo'].upper()} task {card['task']}, seed {card['seed']}, "
-              f"{steps:,} steps (card: {int(card['n_timesteps']):,}; the card's run took "
+              f"{steps:,} steps (card: {budget:,}; the card's run took "
               f"{card.get('wall_s', float('nan')):.0f} s)")
         run = train(card["algo"], card["task"], int(card["seed"]), config=hp, timesteps=steps, out=args.out,
                     name=f"reproduce_{args.name}_{time.strftime('%Y%m%d-%H%M%S')}",
@@ -470,7 +474,7 @@ def cmd_reproduce(args):
         print("  ".join(str(c).ljust(k) for c, k in zip(r, w)))
     if not exact:
         print("NOTE: the training or the evaluation differs from the card's (steps "
-              f"{steps:,} vs {int(card['n_timesteps']):,}, n {n} vs {ev['n']}, periods {periods:g} vs "
+              f"{steps:,} vs {budget:,}, n {n} vs {ev['n']}, periods {periods:g} vs "
               f"{ev['periods']:g}): the card's intervals do not apply; this is a quick check, not a "
               "reproduction (exit status 0 either way)")
         return 0

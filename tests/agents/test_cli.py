@@ -258,7 +258,7 @@ def test_reproduce_run_with_another_config_is_only_a_quick_check(tmp_path, capsy
                 hyperparams={"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2})
     assert main(["reproduce", "suppress", "--run", str(run), *_EVAL]) == 0
     out = capsys.readouterr().out
-    assert "was not trained with the card's" in out and f"steps 128 vs {int(pretrained.card('suppress')['n_timesteps']):,}" in out
+    assert "was not trained with the card's" in out and f"steps 128 vs {int(pretrained.card('suppress')['hyperparams']['n_timesteps']):,}" in out
 
 
 def test_reproduce_refuses_a_warm_start_that_is_not_the_cards(capsys):
@@ -327,3 +327,23 @@ def test_reproduce_of_a_best_model_card_says_when_no_evaluation_ran(monkeypatch,
     assert main(["reproduce", "suppress", "--steps", "256", *_EVAL, "--no-progress", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "this run has none, so its final model.zip is checked" in out and "do not apply" in out
+
+
+def test_reproduce_trains_for_the_cards_budget_not_the_steps_it_ended_at(monkeypatch, tmp_path):
+    """SB3 ends a run at the first whole rollout past its budget (suppress: 4,005,888 steps for
+    4e6), and a linear learning-rate schedule runs over the budget: the retrain gets the budget."""
+    import agents.train
+
+    card = pretrained.card("suppress")
+    budget = int(float(card["hyperparams"]["n_timesteps"]))
+    assert int(card["n_timesteps"]) > budget
+    seen = {}
+
+    def fake_train(*args, timesteps=None, **kw):
+        seen["timesteps"] = timesteps
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(agents.train, "train", fake_train)
+    with pytest.raises(RuntimeError, match="stop"):
+        main(["reproduce", "suppress", "--no-progress", "--out", str(tmp_path)])
+    assert seen["timesteps"] == budget
