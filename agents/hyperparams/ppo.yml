@@ -33,6 +33,10 @@
 # 2e6 steps (with the fused Adam).
 # Over seeds 0-7: this entry passes 8/8 (median return -279, median RMS u 0.0064), the first
 # tuning 7/8 (-306, 0.0054): the card is the best of the first tuning's 8 seeds.
+# The shipped suppress card is this entry's seed 0 trained 4e6 steps with dwo train's periodic
+# evaluation (--eval-freq 125000 --eval-n 16): its best_model.zip (step 2,375,168; RMS u 0.00382,
+# return -196, inside the first tuning's card's intervals on every metric; the final model: 0.0062;
+# seed 1's best_model: 0.0060). dwo reproduce suppress rebuilds it to the digit.
 DoubleWell-v0: &suppress
   n_envs: 256
   n_timesteps: !!float 2e6
