@@ -434,14 +434,13 @@ def cmd_reproduce(args):
         if not (run / "config.yml").exists():
             args._parser.error(f"--run {args.run}: not a run folder (no config.yml)")
         cfg = yaml.safe_load((run / "config.yml").read_text())
-        steps = int(float(cfg.get("n_timesteps", json.loads((run / "args.json").read_text())["n_timesteps"])))
-        seed = json.loads((run / "args.json").read_text())["seed"]
+        info = json.loads((run / "args.json").read_text())
+        steps = int(float(cfg.get("n_timesteps", info["n_timesteps"])))
         hp = {k: v for k, v in cfg.items() if k not in ("algo", "task", "env_kwargs", "n_timesteps")}
         card_hp = {k: v for k, v in card["hyperparams"].items() if k != "n_timesteps"}
-        run_eval = json.loads((run / "args.json").read_text()).get("eval")
-        same_config = (cfg["algo"] == card["algo"] and cfg["task"] == card["task"] and seed == card["seed"]
+        same_config = (cfg["algo"] == card["algo"] and cfg["task"] == card["task"] and info["seed"] == card["seed"]
                        and hp == card_hp and cfg["env_kwargs"] == card["env_kwargs"]
-                       and (run_eval or {}) == eval_kw)
+                       and info.get("eval", {}) == eval_kw)
         if not same_config:
             print(f"NOTE: {run} was not trained with the card's algo, seed, hyperparameters, env_kwargs "
                   "and periodic evaluation")

@@ -82,7 +82,7 @@ def main(argv=None):
     cfg = yaml.safe_load((run / "config.yml").read_text())
     info = json.loads((run / "args.json").read_text())
     env_kwargs = dict(cfg["env_kwargs"])
-    selection = _selection(run, args.model)
+    selection = _selection(run, args.model, info)
     model = algo_class(cfg["algo"]).load(run / args.model, device="cpu")
     ekw = evaluation_kwargs(env_kwargs)
     res = evaluate(model, args.task, env_kwargs=ekw, name=f"{cfg['algo']} {args.task}", n=32, periods=500, seed=1000)
@@ -119,12 +119,12 @@ def main(argv=None):
     print(f"wrote {OUT}/{name}.zip, .json, .md")
 
 
-def _selection(run: Path, model_file: str) -> dict | None:
+def _selection(run: Path, model_file: str, info: dict) -> dict | None:
     """How ``model_file`` was chosen: None for the final model; for ``best_model.zip`` the run's
-    periodic evaluation (``args.json``'s ``eval``) and the winning evaluation (``best.json``)."""
+    periodic evaluation (``info``, the run's ``args.json``: its ``eval``) and the winning
+    evaluation (``best.json``)."""
     if model_file == "model.zip":
         return None
-    info = json.loads((run / "args.json").read_text())
     if "eval" not in info or not (run / "best.json").exists() or not (run / model_file).exists():
         raise SystemExit(f"{run}: --model {model_file} needs a run trained with --eval-freq (args.json's "
                          "eval, best.json and the file itself)")

@@ -34,3 +34,25 @@ def test_every_option_has_help_and_shows_its_default(monkeypatch, script):
         if action.option_strings and action.dest in ("out", "dir"):
             default = str(action.default or "")
             assert not default.startswith("figures"), (script.name, default)  # committed figures
+
+
+def test_package_pretrained_records_how_best_model_was_chosen(tmp_path):
+    """package_pretrained --model best_model.zip: the card's selection is the run's periodic
+    evaluation (args.json) and its winner (best.json); a run without one is refused, naming --model."""
+    import json
+
+    from agents.train import train
+
+    sel = runpy.run_path(str(ROOT / "scripts" / "package_pretrained.py"), run_name="x")["_selection"]
+    tiny = {"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2}
+    run = train("ppo", "suppress", seed=0, timesteps=256, out=str(tmp_path), name="e", eval_freq=128,
+                eval_n=2, eval_periods=60, eval_transient=10, progress_bar=False, hyperparams=tiny)
+    info = json.loads((run / "args.json").read_text())
+    got = sel(run, "best_model.zip", info)
+    assert got == {"model": "best_model.zip", "eval_freq": 128, "eval_n": 2, "eval_periods": 60.0,
+                   "eval_transient": 10, "best": json.loads((run / "best.json").read_text())}
+    assert sel(run, "model.zip", info) is None
+    plain = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name="p", progress_bar=False,
+                  hyperparams=tiny)
+    with pytest.raises(SystemExit, match="--model best_model.zip needs a run trained with --eval-freq"):
+        sel(plain, "best_model.zip", json.loads((plain / "args.json").read_text()))

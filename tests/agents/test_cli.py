@@ -273,17 +273,23 @@ def test_reproduce_refuses_a_warm_start_that_is_not_the_cards(capsys):
     assert "warm-started from agents/pretrained/suppress.zip" in err and card["init_model_sha256"] in err
 
 
-def test_reproduce_passes_the_cards_warm_start_to_training(monkeypatch, tmp_path):
-    # jump_sac_hold's warm start (jump_sac.zip) is the file it was trained from: it reaches train()
+def _stopped_train(monkeypatch):
+    """Replace agents.train.train by a stub that records its keyword arguments and stops the command."""
     import agents.train
 
     seen = {}
 
-    def fake_train(*args, init_model=None, **kw):
-        seen["init_model"] = init_model
+    def fake_train(*args, **kw):
+        seen.update(kw)
         raise RuntimeError("stop")
 
     monkeypatch.setattr(agents.train, "train", fake_train)
+    return seen
+
+
+def test_reproduce_passes_the_cards_warm_start_to_training(monkeypatch, tmp_path):
+    # jump_sac_hold's warm start (jump_sac.zip) is the file it was trained from: it reaches train()
+    seen = _stopped_train(monkeypatch)
     with pytest.raises(RuntimeError, match="stop"):
         main(["reproduce", "jump_sac_hold", "--steps", "256", "--no-progress", "--out", str(tmp_path)])
     assert seen["init_model"].name == "jump_sac.zip" and seen["init_model"].exists()
@@ -332,18 +338,10 @@ def test_reproduce_of_a_best_model_card_says_when_no_evaluation_ran(monkeypatch,
 def test_reproduce_trains_for_the_cards_budget_not_the_steps_it_ended_at(monkeypatch, tmp_path):
     """SB3 ends a run at the first whole rollout past its budget (suppress: 4,005,888 steps for
     4e6), and a linear learning-rate schedule runs over the budget: the retrain gets the budget."""
-    import agents.train
-
     card = pretrained.card("suppress")
     budget = int(float(card["hyperparams"]["n_timesteps"]))
     assert int(card["n_timesteps"]) > budget
-    seen = {}
-
-    def fake_train(*args, timesteps=None, **kw):
-        seen["timesteps"] = timesteps
-        raise RuntimeError("stop")
-
-    monkeypatch.setattr(agents.train, "train", fake_train)
+    seen = _stopped_train(monkeypatch)
     with pytest.raises(RuntimeError, match="stop"):
         main(["reproduce", "suppress", "--no-progress", "--out", str(tmp_path)])
     assert seen["timesteps"] == budget
