@@ -124,7 +124,8 @@ class FastPPO(PPO):
                 advantages = advantages_all[idx]
                 if self.normalize_advantage and len(advantages) > 1:
                     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-                ratio = th.exp(log_prob - old_log_prob[idx])
+                log_ratio = log_prob - old_log_prob[idx]
+                ratio = th.exp(log_ratio)
                 policy_loss_1 = advantages * ratio
                 policy_loss_2 = advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
                 policy_loss = -th.min(policy_loss_1, policy_loss_2).mean()
@@ -138,8 +139,7 @@ class FastPPO(PPO):
                 loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
 
                 with th.no_grad():
-                    log_ratio = log_prob - old_log_prob[idx]
-                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio)
+                    approx_kl_div = th.mean((ratio - 1) - log_ratio)
                     pg_losses.append(policy_loss.detach())
                     value_losses.append(value_loss.detach())
                     entropy_losses.append(entropy_loss.detach())
