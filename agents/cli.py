@@ -207,6 +207,12 @@ def cmd_train(args):
     env_kwargs = _kv(args.env_kwargs)
     if not args.resume:
         _check_env_kwargs(args.task, env_kwargs)
+    if args.init_model is not None:
+        if args.resume:
+            args._parser.error("--init-model and --resume exclude each other (a resumed run keeps its own start)")
+        if not Path(args.init_model).is_file():
+            args._parser.error(f"--init-model {args.init_model}: no such file (a model saved by SB3, e.g. a run's "
+                               "best_model.zip)")
     if args.shaping:
         env_kwargs["shaping"] = True
     common = dict(timesteps=int(float(args.timesteps)) if args.timesteps else None,
@@ -223,7 +229,7 @@ def cmd_train(args):
         except ValueError as exc:
             args._parser.error(str(exc).replace("seeds=", "--seeds "))
         base = dict(common, algo=args.algo, task=args.task, env_kwargs=env_kwargs,
-                    hyperparams=_kv(args.params, "--params"))
+                    hyperparams=_kv(args.params, "--params"), init_model=args.init_model)
         if args.seeds is None:
             group = None
             configs = [dict(base, seed=args.seed, out=args.out)]
@@ -403,6 +409,37 @@ def _warm_start(card: dict, name: str):
     return path
 
 
+def _retrain_warm_start(ws: dict, args, train):
+    """Retrain the run a fine-tuned card started from (its ``warm_start_run``: seed,
+    hyperparameters, budget and periodic evaluation; ``--steps`` shortens it too) and return
+    ``(model file, steps == its budget)``. Says whether the rebuilt weights are bitwise the
+    recorded ones ([`parameters_sha256`][agents.train.parameters_sha256])."""
+    from .train import algo_class, parameters_sha256  # lazy: keeps the CLI's start fast
+
+    budget = int(float(ws["hyperparams"].get("n_timesteps", ws["n_timesteps"])))
+    steps = int(float(args.steps)) if args.steps else budget
+    sel = ws.get("selection")
+    eval_kw = {k: sel[k] for k in ("eval_freq", "eval_n", "eval_periods", "eval_transient")} if sel else {}
+    print(f"retraining the run {args.name} was warm-started from ({ws['source_run']}): {ws['algo'].upper()} "
+          f"task {ws['task']}, seed {ws['seed']}, {steps:,} steps (card: {budget:,}; it took "
+          f"{ws.get('wall_s', float('nan')):.0f} s), then fine-tuning from its {ws['model']}")
+    run = Path(train(ws["algo"], ws["task"], int(ws["seed"]), config=dict(ws["hyperparams"], env_kwargs=dict(ws["env_kwargs"])),
+                     timesteps=steps, out=args.out, name=f"reproduce_{args.name}_warm_start_{time.strftime('%Y%m%d-%H%M%S')}",
+                     progress_bar=not args.no_progress, command="dwo " + " ".join(args._argv), **eval_kw))
+    path = run / ws["model"]
+    if not path.exists():
+        print(f"NOTE: the warm start was that run's {ws['model']}; this run has none (no evaluation ran), so "
+              "its final model.zip is the start")
+        path = run / "model.zip"
+    got = parameters_sha256(algo_class(ws["algo"]).load(path, device="cpu"))
+    if got == ws.get("parameters_sha256"):
+        print(f"warm start rebuilt bitwise: its weights' sha256 is the card's ({got[:16]}...)")
+    else:
+        print(f"NOTE: the rebuilt warm start's weights differ from the card's (sha256 {got[:16]}... against "
+              f"{str(ws.get('parameters_sha256'))[:16]}...): the fine-tuning starts elsewhere")
+    return path, steps == budget
+
+
 def cmd_reproduce(args):
     from . import pretrained  # lazy: keeps the CLI's start fast
     from .evaluate import evaluate  # lazy: keeps the CLI's start fast
@@ -437,7 +474,10 @@ def cmd_reproduce(args):
         info = json.loads((run / "args.json").read_text())
         steps = int(float(cfg.get("n_timesteps", info["n_timesteps"])))
         hp = {k: v for k, v in cfg.items() if k not in ("algo", "task", "env_kwargs", "n_timesteps")}
-        card_hp = {k: v for k, v in card["hyperparams"].items() if k != "n_timesteps"}
+        # a fine-tuned card's init_model names its warm-start run, not the path the run was given
+        skip = ("n_timesteps", "init_model") if "warm_start_run" in card else ("n_timesteps",)
+        hp = {k: v for k, v in hp.items() if k not in skip}
+        card_hp = {k: v for k, v in card["hyperparams"].items() if k not in skip}
         same_config = (cfg["algo"] == card["algo"] and cfg["task"] == card["task"] and info["seed"] == card["seed"]
                        and hp == card_hp and cfg["env_kwargs"] == card["env_kwargs"]
                        and info.get("eval", {}) == eval_kw)
@@ -447,7 +487,11 @@ def cmd_reproduce(args):
     exact = same_config and steps == budget and n == ev["n"] and periods == ev["periods"]
     if not args.run:
         hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
-        init_model = _warm_start(card, args.name)
+        if "warm_start_run" in card:  # fine-tuned from another run's model: retrain that run first
+            init_model, ws_exact = _retrain_warm_start(card["warm_start_run"], args, train)
+            exact = exact and ws_exact
+        else:
+            init_model = _warm_start(card, args.name)
         hp.pop("init_model", None)
         print(f"retraining {args.name}: {card['algo'].upper()} task {card['task']}, seed {card['seed']}, "
               f"{steps:,} steps (card: {budget:,}; the card's run took "
@@ -660,6 +704,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
     t.add_argument("--eval-periods", type=_positive_float, default=200, help="periods of the periodic evaluation")
     t.add_argument("--checkpoint-freq", type=_count(0, "a step count"), default="500000",
                    help="steps between checkpoints; 0: none")
+    t.add_argument("--init-model", default=None, metavar="ZIP", help="warm start: begin from this saved "
+                   "model's weights and optimizer state (e.g. a run's best_model.zip; fine-tuning with other "
+                   "--params); recorded in config.yml, and a card shipped from the run records the run it came "
+                   "from (dwo reproduce retrains both)")
     t.add_argument("--resume", default=None, metavar="RUN", help="continue RUN from its latest checkpoint "
                    "(its config and seed) to --timesteps in total")
     t.add_argument("--final-eval", action=argparse.BooleanOptionalAction, default=True,
@@ -696,8 +744,9 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
                        formatter_class=_Formatter,
                        description="Retrains agents/pretrained/NAME with the card's seed, hyperparameters "
                        "and steps,\nre-runs the card's evaluation, prints both side by side and exits 1 "
-                       "when a metric\nfalls outside the card's 95% interval. With --steps, --n or --periods "
-                       "differing from\nthe card it is a quick check only (exit 0)."
+                       "when a metric\nfalls outside the card's 95% interval. A card fine-tuned from\nanother run's model "
+                       "(warm_start_run) retrains that run first. With --steps, --n or\n--periods differing "
+                       "from the card it is a quick check only (exit 0)."
                        + ("\n" + shipped if shipped else ""))
     r.add_argument("name", help="a shipped agent (agents/pretrained/NAME.json)"
                    + (": " + ", ".join(agents) if agents else ""))

@@ -17,6 +17,7 @@ reproducible from its config and seed (same machine and versions; single-threade
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import os
@@ -40,7 +41,7 @@ ALGOS = ("ppo", "sac", "td3")
 
 __all__ = ["load_hyperparams", "train", "make_model", "LinearSchedule", "widen_inputs", "algo_class", "load_run", "ALGOS",
            "make_eval_callback", "make_checkpoint_callback", "latest_checkpoint", "learning_curve",
-           "TASK_METRIC", "parse_seeds"]
+           "TASK_METRIC", "parse_seeds", "parameters_sha256"]
 
 
 def algo_class(algo: str):
@@ -447,6 +448,19 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
     (run / "args.json").write_text(json.dumps(args, indent=2))
     venv.close()
     return run
+
+
+def parameters_sha256(model) -> str:
+    """sha256 of a model's policy weights: each tensor of ``model.policy.state_dict()`` in order,
+    its name, dtype, shape and bytes. Two models with bitwise equal weights share it whatever
+    their zip files hold besides (SB3's zips record when and where they were written), so it tells
+    whether a retrain rebuilt the same model (``dwo reproduce``)."""
+    h = hashlib.sha256()
+    for name, t in model.policy.state_dict().items():
+        t = t.detach().cpu().contiguous()
+        h.update(f"{name}:{t.dtype}:{tuple(t.shape)}:".encode())
+        h.update(t.numpy().tobytes())
+    return h.hexdigest()
 
 
 def widen_inputs(src_policy, dst_policy) -> None:

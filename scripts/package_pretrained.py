@@ -13,6 +13,16 @@ by [`agents.pretrained.write_card`][agents.pretrained.write_card]: it records th
 ``{name}.md`` and the model's observation and action spaces (checked against
 ``gym.make("DoubleWell-v0", **env_kwargs)``), which [`agents.pretrained.load`][agents.pretrained.load] verifies.
 
+A run fine-tuned from another run's model (``dwo train --init-model RUN1/best_model.zip``) gets
+``warm_start_run`` in its card: RUN1's seed, hyperparameters, env_kwargs, steps, evaluation and
+the sha256 of the warm start's weights. ``dwo reproduce`` retrains RUN1 first, then the fine-tune
+from its model.
+
+A run fine-tuned from another run's model (``dwo train --init-model RUN1/best_model.zip``) gets
+``warm_start_run`` in its card: RUN1's seed, hyperparameters, env_kwargs, steps, evaluation and
+the sha256 of the warm start's weights. ``dwo reproduce`` retrains RUN1 first, then the fine-tune
+from its model.
+
 ``--recard NAME`` keeps the card's content and re-records the checksums and spaces of the files
 now in agents/pretrained and their manifest entry (after an intended edit of ``NAME.md`` or
 ``NAME.json``; a card without ``kind`` gets ``"sb3"``).
@@ -94,6 +104,10 @@ def main(argv=None):
                                                    "metrics": res.metrics}}
     if selection:
         meta["selection"] = selection
+    warm = _warm_start_run(cfg.get("init_model"))
+    if warm:  # fine-tuned from another run's model: the card records that run, dwo reproduce retrains it
+        meta["warm_start_run"] = warm
+        meta["hyperparams"]["init_model"] = f"warm_start_run/{warm['model']}"
     if args.extra:
         meta.update(json.loads(Path(args.extra).read_text()))
     OUT.mkdir(parents=True, exist_ok=True)
@@ -108,7 +122,13 @@ def main(argv=None):
             *([f"* Model: the run's `best_model.zip`, the best of its evaluations every "
                f"{selection['eval_freq']:,} steps ({selection['eval_n']} starts, {selection['eval_periods']:g} "
                f"periods; by `{selection['best']['metric']}`, ties by the return), taken at step "
-               f"{selection['best']['timesteps']:,}"] if selection else []), "",
+               f"{selection['best']['timesteps']:,}"] if selection else []),
+            *([f"* Warm start: the `{warm['model']}` of run `{warm['source_run']}` (seed {warm['seed']}, "
+               f"{warm['n_timesteps']:,} steps, {warm['wall_s']:.0f} s, hyperparameters "
+               f"`{warm['hyperparams']}`"
+               + (f"; the best of its evaluations every {warm['selection']['eval_freq']:,} steps, taken at step "
+                  f"{warm['selection']['best']['timesteps']:,}" if warm["selection"] else "") + "); "
+               f"`dwo reproduce {name}` retrains that run first"] if warm else []), "",
             "## Evaluation (unshaped task, 32 initial conditions, 500 forcing periods, seed 1000)", "",
             "```", table, "```", ""]
     if "history" in meta:
@@ -129,6 +149,34 @@ def _selection(run: Path, model_file: str, info: dict) -> dict | None:
         raise SystemExit(f"{run}: --model {model_file} needs a run trained with --eval-freq (args.json's "
                          "eval, best.json and the file itself)")
     return {"model": model_file, **info["eval"], "best": json.loads((run / "best.json").read_text())}
+
+
+def _warm_start_run(init_model) -> dict | None:
+    """The record of the run a fine-tuned run started from, when ``init_model`` (the run's
+    config.yml entry) is a model file of a ``dwo train`` run folder: its algo, task, seed,
+    hyperparameters, env_kwargs, steps, wall time, which file (and, for ``best_model.zip``, how it
+    was chosen) and the weights' [`parameters_sha256`][agents.train.parameters_sha256]; ``dwo
+    reproduce`` retrains it first. None without a warm start or when it is not a run's file (a
+    shipped agent's: ``hyperparams.init_model`` names it)."""
+    if not init_model:
+        return None
+    path = Path(init_model)
+    run = path.parent
+    if not ((run / "config.yml").exists() and (run / "args.json").exists()):
+        return None
+    from agents.train import algo_class, parameters_sha256
+
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    info = json.loads((run / "args.json").read_text())
+    if cfg.get("init_model"):
+        raise SystemExit(f"{run}: the warm start was itself warm-started ({cfg['init_model']}); "
+                         "only one stage is recorded")
+    model = algo_class(cfg["algo"]).load(path, device="cpu")
+    return {"algo": cfg["algo"], "task": cfg["task"], "seed": info["seed"], "source_run": run.name,
+            "env_kwargs": dict(cfg["env_kwargs"]),
+            "hyperparams": {k: v for k, v in cfg.items() if k not in ("env_kwargs", "algo", "task")},
+            "n_timesteps": info["n_timesteps"], "wall_s": info["wall_s"], "model": path.name,
+            "selection": _selection(run, path.name, info), "parameters_sha256": parameters_sha256(model)}
 
 
 def _unverified_card(name: str) -> dict:

@@ -56,3 +56,28 @@ def test_package_pretrained_records_how_best_model_was_chosen(tmp_path):
                   hyperparams=tiny)
     with pytest.raises(SystemExit, match="--model best_model.zip needs a run trained with --eval-freq"):
         sel(plain, "best_model.zip", json.loads((plain / "args.json").read_text()))
+
+
+def test_package_pretrained_records_the_run_a_fine_tune_started_from(tmp_path):
+    """A run trained with init_model = another run's best_model.zip: the card's warm_start_run is
+    that run's recipe (seed, hyperparameters, steps, evaluation) and its weights' sha256; a start
+    that is no run's file (a shipped agent's zip) or no start records nothing."""
+    import json
+
+    from agents.train import algo_class, parameters_sha256, train
+
+    rec = runpy.run_path(str(ROOT / "scripts" / "package_pretrained.py"), run_name="x")["_warm_start_run"]
+    tiny = {"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2}
+    first = train("ppo", "suppress", seed=4, timesteps=256, out=str(tmp_path), name="a", eval_freq=128,
+                  eval_n=2, eval_periods=60, eval_transient=10, progress_bar=False, hyperparams=tiny)
+    got = rec(str(first / "best_model.zip"))
+    model = algo_class("ppo").load(first / "best_model.zip", device="cpu")
+    assert got["seed"] == 4 and got["source_run"] == "a" and got["model"] == "best_model.zip"
+    assert got["hyperparams"]["n_epochs"] == 1 and got["hyperparams"]["n_timesteps"] == 256
+    assert got["selection"]["best"] == json.loads((first / "best.json").read_text())
+    assert got["parameters_sha256"] == parameters_sha256(model)
+    assert rec(None) is None and rec(str(ROOT / "agents" / "pretrained" / "suppress.zip")) is None
+    second = train("ppo", "suppress", seed=4, timesteps=128, out=str(tmp_path), name="b", progress_bar=False,
+                   hyperparams=tiny, init_model=first / "best_model.zip")
+    with pytest.raises(SystemExit, match="only one stage is recorded"):
+        rec(str(second / "model.zip"))

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
 from agents.cli import compare_to_card, main
 from agents import pretrained
@@ -345,3 +346,68 @@ def test_reproduce_trains_for_the_cards_budget_not_the_steps_it_ended_at(monkeyp
     with pytest.raises(RuntimeError, match="stop"):
         main(["reproduce", "suppress", "--no-progress", "--out", str(tmp_path)])
     assert seen["timesteps"] == budget
+
+
+_TINY_HP = {"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2}
+
+
+def test_train_init_model_warm_starts_and_is_checked(monkeypatch, tmp_path, capsys):
+    """dwo train --init-model hands the file to train(); a missing file, or --resume beside it,
+    is refused naming the option."""
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--init-model", str(tmp_path / "nope.zip"), "--no-progress"])
+    assert exc.value.code == 2 and "--init-model" in capsys.readouterr().err
+    (tmp_path / "m.zip").write_bytes(b"")
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--init-model", str(tmp_path / "m.zip"), "--resume", str(tmp_path), "--no-progress"])
+    assert exc.value.code == 2 and "--init-model and --resume" in capsys.readouterr().err
+    seen = _stopped_train(monkeypatch)
+    with pytest.raises(RuntimeError, match="stop"):
+        main(["train", "--init-model", str(tmp_path / "m.zip"), "--no-progress", "--out", str(tmp_path)])
+    assert seen["init_model"] == str(tmp_path / "m.zip")
+
+
+def test_reproduce_of_a_fine_tuned_card_retrains_its_warm_start_first(monkeypatch, tmp_path, capsys):
+    """A card with warm_start_run (fine-tuned from another run's best_model.zip) is reproduced by
+    retraining that run with its seed, hyperparameters and evaluation, whose rebuilt weights are
+    compared with the recorded sha256; its model then starts the card's own training."""
+    import agents.train
+    from agents.train import algo_class, parameters_sha256
+
+    first = agents.train.train("ppo", "suppress", seed=3, timesteps=256, out=str(tmp_path / "orig"), name="w",
+                               eval_freq=128, eval_n=2, eval_periods=60, eval_transient=10, progress_bar=False,
+                               hyperparams=_TINY_HP)
+    cfg = yaml.safe_load((first / "config.yml").read_text())
+    digest = parameters_sha256(algo_class("ppo").load(first / "best_model.zip", device="cpu"))
+    ws = {"algo": "ppo", "task": "suppress", "seed": 3, "source_run": "w", "env_kwargs": cfg["env_kwargs"],
+          "hyperparams": {k: v for k, v in cfg.items() if k not in ("algo", "task", "env_kwargs")},
+          "n_timesteps": 256, "wall_s": 1.0, "model": "best_model.zip", "parameters_sha256": digest,
+          "selection": {"model": "best_model.zip", "eval_freq": 128, "eval_n": 2, "eval_periods": 60.0,
+                        "eval_transient": 10, "best": {"timesteps": 128, "metric": "regular"}}}
+    card = dict(pretrained.card("suppress"), warm_start_run=ws)
+    card["hyperparams"] = dict(card["hyperparams"], init_model="warm_start_run/best_model.zip")
+    monkeypatch.setattr(pretrained, "card", lambda name, *a, **k: card)
+    real_train, calls = agents.train.train, []
+
+    def spy_train(*args, **kw):
+        calls.append((args, kw))
+        if len(calls) == 2:
+            raise RuntimeError("stop")
+        return real_train(*args, **kw)
+
+    monkeypatch.setattr(agents.train, "train", spy_train)
+    with pytest.raises(RuntimeError, match="stop"):
+        main(["reproduce", "suppress", "--no-progress", "--out", str(tmp_path / "rep")])
+    (args1, kw1), (_, kw2) = calls
+    assert args1 == ("ppo", "suppress", 3) and kw1["timesteps"] == 256 and kw1["eval_freq"] == 128
+    (ws_run,) = (tmp_path / "rep").glob("reproduce_suppress_warm_start_*")
+    assert kw2["init_model"] == ws_run / "best_model.zip" and "init_model" not in kw2["config"]
+    out = capsys.readouterr().out
+    assert "retraining the run suppress was warm-started from (w)" in out
+    assert f"warm start rebuilt bitwise: its weights' sha256 is the card's ({digest[:16]}...)" in out
+    # a recorded digest that is not the rebuilt one is reported, not hidden
+    ws["parameters_sha256"] = "0" * 64
+    calls.clear()
+    with pytest.raises(RuntimeError, match="stop"):
+        main(["reproduce", "suppress", "--no-progress", "--out", str(tmp_path / "rep2")])
+    assert "NOTE: the rebuilt warm start's weights differ from the card's" in capsys.readouterr().out

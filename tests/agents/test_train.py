@@ -278,3 +278,21 @@ def test_a_linear_schedule_is_zero_past_the_budget_and_a_run_shorter_than_a_roll
     assert model.policy.optimizer.param_groups[0]["lr"] == 0.0
     after = list(model.policy.parameters())
     assert all(torch.equal(a, b) for a, b in zip(before, after))  # lr 0: Adam leaves them as they were
+
+
+def test_parameters_sha256_sees_the_weights_not_the_zip(tmp_path):
+    """Two saves of one model (SB3's zips differ in what they record besides) share the digest;
+    one changed weight changes it."""
+    import torch
+
+    from agents.train import algo_class, parameters_sha256, train
+
+    run = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name="d", progress_bar=False,
+                hyperparams={"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2})
+    a = algo_class("ppo").load(run / "model.zip", device="cpu")
+    a.save(tmp_path / "again.zip")
+    b = algo_class("ppo").load(tmp_path / "again.zip", device="cpu")
+    assert parameters_sha256(a) == parameters_sha256(b)
+    with torch.no_grad():
+        next(b.policy.parameters()).view(-1)[0] += 1e-6
+    assert parameters_sha256(a) != parameters_sha256(b)
