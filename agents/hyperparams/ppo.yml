@@ -83,6 +83,11 @@ DoubleWellSuppress-v0: *suppress
 # 0.35 at lin_1e-3, 0.03 at lin_2e-3.
 # 48x48 nets: seeds 0-2 all pass (met 0.9975-1.00, switch 1.75-2.35) but at 41-44k steps/s
 # against this entry's 40-43k in the same session: the per-minibatch work, not the width, sets it.
+# The shipped jump card is two runs of this entry (docs/agents.md): seed 6 over 2e6 steps with dwo
+# train's periodic evaluation (--eval-freq 62500 --eval-n 16), then --init-model its best_model.zip
+# with --params learning_rate:lin_3e-4 --timesteps 1e6 and the same evaluation; that run's
+# best_model.zip beats the card before issue 19 on return, RMS u, switch time and effort and
+# in_target. dwo reproduce jump retrains both runs.
 DoubleWellJump-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
