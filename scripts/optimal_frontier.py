@@ -18,7 +18,8 @@
     first entry from the left well's natural orbit.
 
 ``--parts a_search`` reruns only part (a)'s certificate search (the adaptive bound), keeping the
-rest of part (a) from --out's frontier.json.
+rest of part (a) from --out's frontier.json; ``--parts a_agents`` only its shipped agents' columns
+(after an agent is re-shipped: ~2 min instead of part (a)'s ~15).
 
 Every policy of a table is evaluated on the same starts, horizon and metric
 (`agents.evaluate.evaluate`, seed 1000). Writes ``frontier.json``, ``tables.txt`` and the
@@ -84,8 +85,6 @@ def command_records(roll, m, command_steps, within):
 
 def part_a(args, out):
     from agents import controllers as C
-    from agents import pretrained
-    from agents.evaluate import evaluate, evaluation_kwargs
     from agents.rollout import rollout
     from analysis.optimal_control import Well, lower_bound
     from dwo_env import OscillatorParams
@@ -116,15 +115,7 @@ def part_a(args, out):
                    "lb_commands_median": float(np.median(lbs[met])) if met.any() else math.nan,
                    "lb_over_dp_median": float(np.median(lbs[met] / rec[met, 3])) if met.any() else math.nan,
                    "bound_below_achieved": ok}
-            others = [("energy pump", C.EnergyPump(P, u_max), kw)]
-            for name in ("jump", "jump_sac"):
-                others.append((f"agent {name}", pretrained.load(name),
-                               evaluation_kwargs(pretrained.env_kwargs(name), **kw)))
-            for label, pol, ekw in others:
-                res = evaluate(pol, "jump", env_kwargs=ekw, n=n, periods=periods, lyapunov=False,
-                               transient=max(0, min(100, periods - 50)), name=label)
-                row[f"{label}: met"] = res.metrics["met"]
-                row[f"{label}: switch"] = res.metrics["switch_time"]
+            row.update(_policy_cells(P, u_max, n, periods))
             rows.append(row)
             _log(f"jump mu={mu} u_max={u_max}: lb(ref) {row['lb_ref']:.3g}, DP value {row['dp_value_ref']:.3g}, "
                  f"DP met {row['dp_met']:.3f} median {row['dp_switch_median']:.3g}; bound <= achieved: {ok}")
@@ -178,6 +169,43 @@ def certificate_search(P, x0, v0, ref, mu, umaxes, quick=False, horizons=(5.0, 5
             _log(f"jump mu={mu}: the bound forbids a switch within {horizon:g} periods below u_max = "
                  f"{rec['infeasible_below']:.4g}")
     return out
+
+
+def _policy_cells(P, u_max, n, periods, agents_only=False) -> dict:
+    """Part (a)'s columns of the energy pump (unless ``agents_only``) and the shipped jump
+    agents at ``(P.mu, u_max)``: ``{"LABEL: met": share, "LABEL: switch": median periods}``,
+    every policy on the same starts (``n``, ``periods``, seed 1000)."""
+    from agents import controllers as C
+    from agents import pretrained
+    from agents.evaluate import evaluate, evaluation_kwargs
+
+    kw = {"mu": P.mu, "u_max": u_max}
+    others = [] if agents_only else [("energy pump", C.EnergyPump(P, u_max), kw)]
+    for name in ("jump", "jump_sac"):
+        others.append((f"agent {name}", pretrained.load(name), evaluation_kwargs(pretrained.env_kwargs(name), **kw)))
+    cells = {}
+    for label, pol, ekw in others:
+        res = evaluate(pol, "jump", env_kwargs=ekw, n=n, periods=periods, lyapunov=False,
+                       transient=max(0, min(100, periods - 50)), name=label)
+        cells[f"{label}: met"] = res.metrics["met"]
+        cells[f"{label}: switch"] = res.metrics["switch_time"]
+    return cells
+
+
+def part_a_agents(args, out):
+    """Only the shipped agents' columns of part (a) (``--parts a_agents``: after an agent is
+    re-shipped), re-evaluated on part (a)'s starts into --out's frontier.json's part a; the DP,
+    bound and pump entries are kept."""
+    from dwo_env import OscillatorParams
+
+    a = json.loads((Path(args.out) / "frontier.json").read_text())["a"]
+    for row in a["rows"]:
+        row.update(_policy_cells(OscillatorParams(mu=row["mu"]), row["u_max"], a["n"], a["periods"],
+                                 agents_only=True))
+        _log(f"jump mu={row['mu']} u_max={row['u_max']}: PPO met {row['agent jump: met']:.3f} "
+             f"median {row['agent jump: switch']:.3g}")
+    _plot_a(a["rows"], out)
+    return a
 
 
 def part_a_search(args, out):
@@ -503,9 +531,10 @@ def main(argv=None):
     args._previous = result  # part b reuses a frontier whose key matches
     for part in args.parts.split(","):
         t0 = time.perf_counter()
-        key = "a" if part == "a_search" else part   # a_search: part a's certificate search only
+        # a_search: part a's certificate search only; a_agents: its shipped agents' columns only
+        key = "a" if part in ("a_search", "a_agents") else part
         result[key] = globals()["part_" + part](args, out)
-        result[key]["seconds" if key == part else "search_seconds"] = time.perf_counter() - t0
+        result[key]["seconds" if key == part else part[2:] + "_seconds"] = time.perf_counter() - t0
         path.write_text(json.dumps(result, indent=1, default=float))
         _log(f"part {part} done in {time.perf_counter() - t0:.0f} s")
     (out / "tables.txt").write_text(tables(result))
