@@ -423,8 +423,9 @@ def _retrain_warm_start(ws: dict, args, train):
     print(f"retraining the run {args.name} was warm-started from ({ws['source_run']}): {ws['algo'].upper()} "
           f"task {ws['task']}, seed {ws['seed']}, {steps:,} steps (card: {budget:,}; it took "
           f"{ws.get('wall_s', float('nan')):.0f} s), then fine-tuning from its {ws['model']}")
-    run = Path(train(ws["algo"], ws["task"], int(ws["seed"]), config=dict(ws["hyperparams"], env_kwargs=dict(ws["env_kwargs"])),
-                     timesteps=steps, out=args.out, name=f"reproduce_{args.name}_warm_start_{time.strftime('%Y%m%d-%H%M%S')}",
+    config = dict(ws["hyperparams"], env_kwargs=dict(ws["env_kwargs"]))
+    run = Path(train(ws["algo"], ws["task"], int(ws["seed"]), config=config, timesteps=steps, out=args.out,
+                     name=f"reproduce_{args.name}_warm_start_{time.strftime('%Y%m%d-%H%M%S')}",
                      progress_bar=not args.no_progress, command="dwo " + " ".join(args._argv), **eval_kw))
     path = run / ws["model"]
     if not path.exists():
@@ -744,9 +745,9 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
                        formatter_class=_Formatter,
                        description="Retrains agents/pretrained/NAME with the card's seed, hyperparameters "
                        "and steps,\nre-runs the card's evaluation, prints both side by side and exits 1 "
-                       "when a metric\nfalls outside the card's 95% interval. A card fine-tuned from\nanother run's model "
-                       "(warm_start_run) retrains that run first. With --steps, --n or\n--periods differing "
-                       "from the card it is a quick check only (exit 0)."
+                       "when a metric\nfalls outside the card's 95% interval. A card fine-tuned from\n"
+                       "another run's model (warm_start_run) retrains that run first. With --steps, --n or\n"
+                       "--periods differing from the card it is a quick check only (exit 0)."
                        + ("\n" + shipped if shipped else ""))
     r.add_argument("name", help="a shipped agent (agents/pretrained/NAME.json)"
                    + (": " + ", ".join(agents) if agents else ""))

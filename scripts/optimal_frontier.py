@@ -182,7 +182,8 @@ def _policy_cells(P, u_max, n, periods, agents_only=False) -> dict:
     kw = {"mu": P.mu, "u_max": u_max}
     others = [] if agents_only else [("energy pump", C.EnergyPump(P, u_max), kw)]
     for name in ("jump", "jump_sac"):
-        others.append((f"agent {name}", pretrained.load(name), evaluation_kwargs(pretrained.env_kwargs(name), **kw)))
+        others.append((f"agent {name}", pretrained.load(name),
+                       evaluation_kwargs(pretrained.env_kwargs(name), **kw)))
     cells = {}
     for label, pol, ekw in others:
         res = evaluate(pol, "jump", env_kwargs=ekw, n=n, periods=periods, lyapunov=False,

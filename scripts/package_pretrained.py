@@ -18,11 +18,6 @@ A run fine-tuned from another run's model (``dwo train --init-model RUN1/best_mo
 the sha256 of the warm start's weights. ``dwo reproduce`` retrains RUN1 first, then the fine-tune
 from its model.
 
-A run fine-tuned from another run's model (``dwo train --init-model RUN1/best_model.zip``) gets
-``warm_start_run`` in its card: RUN1's seed, hyperparameters, env_kwargs, steps, evaluation and
-the sha256 of the warm start's weights. ``dwo reproduce`` retrains RUN1 first, then the fine-tune
-from its model.
-
 ``--recard NAME`` keeps the card's content and re-records the checksums and spaces of the files
 now in agents/pretrained and their manifest entry (after an intended edit of ``NAME.md`` or
 ``NAME.json``; a card without ``kind`` gets ``"sb3"``).
