@@ -409,12 +409,12 @@ def _warm_start(card: dict, name: str):
     return path
 
 
-def _retrain_warm_start(ws: dict, args, train):
+def _retrain_warm_start(ws: dict, args):
     """Retrain the run a fine-tuned card started from (its ``warm_start_run``: seed,
     hyperparameters, budget and periodic evaluation; ``--steps`` shortens it too) and return
     ``(model file, steps == its budget)``. Says whether the rebuilt weights are bitwise the
     recorded ones ([`parameters_sha256`][agents.train.parameters_sha256])."""
-    from .train import algo_class, parameters_sha256  # lazy: keeps the CLI's start fast
+    from .train import algo_class, parameters_sha256, train  # lazy: keeps the CLI's start fast
 
     budget = int(float(ws["hyperparams"].get("n_timesteps", ws["n_timesteps"])))
     steps = int(float(args.steps)) if args.steps else budget
@@ -489,7 +489,7 @@ def cmd_reproduce(args):
     if not args.run:
         hp = dict(card["hyperparams"], env_kwargs=dict(card["env_kwargs"]))
         if "warm_start_run" in card:  # fine-tuned from another run's model: retrain that run first
-            init_model, ws_exact = _retrain_warm_start(card["warm_start_run"], args, train)
+            init_model, ws_exact = _retrain_warm_start(card["warm_start_run"], args)
             exact = exact and ws_exact
         else:
             init_model = _warm_start(card, args.name)
