@@ -409,6 +409,17 @@ def _warm_start(card: dict, name: str):
     return path
 
 
+def _recorded_training(rec: dict) -> tuple[int, dict]:
+    """``(budget, periodic-evaluation kwargs)`` of a recorded run (a card or its
+    ``warm_start_run``): the budget its config gave (``hyperparams.n_timesteps``; a linear
+    learning-rate schedule runs over it, so it, not the steps SB3 ended at, retrains the same
+    model) and, for a ``best_model.zip``, the evaluation that chose it (``selection``)."""
+    budget = int(float(rec["hyperparams"].get("n_timesteps", rec["n_timesteps"])))
+    sel = rec.get("selection")
+    eval_kw = {k: sel[k] for k in ("eval_freq", "eval_n", "eval_periods", "eval_transient")} if sel else {}
+    return budget, eval_kw
+
+
 def _retrain_warm_start(ws: dict, args):
     """Retrain the run a fine-tuned card started from (its ``warm_start_run``: seed,
     hyperparameters, budget and periodic evaluation; ``--steps`` shortens it too) and return
@@ -416,10 +427,8 @@ def _retrain_warm_start(ws: dict, args):
     recorded ones ([`parameters_sha256`][agents.train.parameters_sha256])."""
     from .train import algo_class, parameters_sha256, train  # lazy: keeps the CLI's start fast
 
-    budget = int(float(ws["hyperparams"].get("n_timesteps", ws["n_timesteps"])))
+    budget, eval_kw = _recorded_training(ws)
     steps = int(float(args.steps)) if args.steps else budget
-    sel = ws.get("selection")
-    eval_kw = {k: sel[k] for k in ("eval_freq", "eval_n", "eval_periods", "eval_transient")} if sel else {}
     print(f"retraining the run {args.name} was warm-started from ({ws['source_run']}): {ws['algo'].upper()} "
           f"task {ws['task']}, seed {ws['seed']}, {steps:,} steps (card: {budget:,}; it took "
           f"{ws.get('wall_s', float('nan')):.0f} s), then fine-tuning from its {ws['model']}")
@@ -452,18 +461,14 @@ def cmd_reproduce(args):
     if "reproduce" in card:  # not trained by `dwo train` (e.g. imitation of the DP controllers)
         print(f"{args.name} was not trained by `dwo train`; it is reproduced by:\n  {card['reproduce']}")
         return 2
-    # the training budget the card's run was given (its config's n_timesteps): a linear learning-rate
-    # schedule runs over it, so the same budget, not the steps SB3 ended at (a rollout past it), is
-    # what retrains the same model
-    budget = int(float(card["hyperparams"].get("n_timesteps", card["n_timesteps"])))
+    # the card's budget and, for a card shipped from best_model.zip, the periodic evaluation that chose it
+    budget, eval_kw = _recorded_training(card)
     steps = int(float(args.steps)) if args.steps else budget
     ev = card["evaluation"]
     n, periods = args.n or ev["n"], args.periods or ev["periods"]
     _check_horizon(args._parser, periods, args.transient)
-    # a card shipped from the run's best_model.zip: retrain with the same periodic evaluation
     sel = card.get("selection")
     model_file = sel["model"] if sel else "model.zip"
-    eval_kw = {k: sel[k] for k in ("eval_freq", "eval_n", "eval_periods", "eval_transient")} if sel else {}
     same_config = True
     if args.run:
         import yaml  # lazy: keeps the CLI's start fast

@@ -92,11 +92,8 @@ def main(argv=None):
     ekw = evaluation_kwargs(env_kwargs)
     res = evaluate(model, args.task, env_kwargs=ekw, name=f"{cfg['algo']} {args.task}", n=32, periods=500, seed=1000)
     table = format_table([res])
-    meta = {"algo": cfg["algo"], "kind": "sb3", "task": args.task, "name": name, "env_kwargs": env_kwargs,
-            "hyperparams": {k: v for k, v in cfg.items() if k not in ("env_kwargs", "algo", "task")},
-            "n_timesteps": info["n_timesteps"], "seed": info["seed"], "wall_s": info["wall_s"],
-            "source_run": run.name, "evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000,
-                                                   "metrics": res.metrics}}
+    meta = {**_run_record(run, cfg, info), "kind": "sb3", "task": args.task, "name": name,
+            "evaluation": {"env_kwargs": ekw, "n": 32, "periods": 500, "seed": 1000, "metrics": res.metrics}}
     if selection:
         meta["selection"] = selection
     warm = _warm_start_run(cfg.get("init_model"))
@@ -146,6 +143,15 @@ def _selection(run: Path, model_file: str, info: dict) -> dict | None:
     return {"model": model_file, **info["eval"], "best": json.loads((run / "best.json").read_text())}
 
 
+def _run_record(run: Path, cfg: dict, info: dict) -> dict:
+    """What a card records of the run behind it: algo, task, seed, env_kwargs, hyperparameters
+    (config.yml without those), steps, wall time and the run folder's name."""
+    return {"algo": cfg["algo"], "task": cfg["task"], "seed": info["seed"], "source_run": run.name,
+            "env_kwargs": dict(cfg["env_kwargs"]),
+            "hyperparams": {k: v for k, v in cfg.items() if k not in ("env_kwargs", "algo", "task")},
+            "n_timesteps": info["n_timesteps"], "wall_s": info["wall_s"]}
+
+
 def _warm_start_run(init_model) -> dict | None:
     """The record of the run a fine-tuned run started from, when ``init_model`` (the run's
     config.yml entry) is a model file of a ``dwo train`` run folder: its algo, task, seed,
@@ -167,11 +173,8 @@ def _warm_start_run(init_model) -> dict | None:
         raise SystemExit(f"{run}: the warm start was itself warm-started ({cfg['init_model']}); "
                          "only one stage is recorded")
     model = algo_class(cfg["algo"]).load(path, device="cpu")
-    return {"algo": cfg["algo"], "task": cfg["task"], "seed": info["seed"], "source_run": run.name,
-            "env_kwargs": dict(cfg["env_kwargs"]),
-            "hyperparams": {k: v for k, v in cfg.items() if k not in ("env_kwargs", "algo", "task")},
-            "n_timesteps": info["n_timesteps"], "wall_s": info["wall_s"], "model": path.name,
-            "selection": _selection(run, path.name, info), "parameters_sha256": parameters_sha256(model)}
+    return {**_run_record(run, cfg, info), "model": path.name, "selection": _selection(run, path.name, info),
+            "parameters_sha256": parameters_sha256(model)}
 
 
 def _unverified_card(name: str) -> dict:
