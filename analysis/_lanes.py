@@ -182,7 +182,7 @@ def _make_lanes_shared(pm, qm, lyap, par):
                     if st == nsec and row >= 0 and row < nstro:
                         _sample(bx, bv, zeros, np.full(L, c), np.full(L, s), np.full(L, dh),
                                 np.full(L, dch), np.full(L, dsh), bal, bp, bq, bde, bga, bmu,
-                                pm, qm, row, bsx, bsv)
+                                np.int64(pm), np.int64(qm), row, bsx, bsv)
                     for i in range(L):
                         ph = Physics(bal[i], bp[i], bq[i], bde[i], bga[i], bmu[i], 0.0)
                         xi, vi, _, _ = rk4(bx[i], bv[i], c, s, 0.0, h, ch, sh, ph, pm, qm)
@@ -259,7 +259,7 @@ def _make_lanes_own(pm, qm, lyap, par):
                 for st in range(spp):
                     if st == nsec and row >= 0 and row < nstro:
                         _sample(bx, bv, zeros, c, s, bdh, bdch, bdsh, bal, bp, bq, bde, bga, bmu,
-                                pm, qm, row, bsx, bsv)
+                                np.int64(pm), np.int64(qm), row, bsx, bsv)
                     for i in range(L):
                         ci = c[i]
                         si = s[i]

@@ -203,14 +203,15 @@ def probed_interval(state, probe, ph, h, substeps, pm, qm):
     g = kc * substeps
     for st in range(substeps):
         if st == jsec:
-            _section_sample(x, v, u, c[0], s[0], probe, row, ph, pm, qm)
+            _section_sample(x, v, u, c[0], s[0], probe, row, ph, np.int64(pm), np.int64(qm))
         if trow >= 0:
             for i in range(n_ref):
                 probe.traj_x[trow + st, i] = x[i]
                 probe.traj_v[trow + st, i] = v[i]
         # references and companions in one call (one inlined RK4: each inlined copy costs
         # seconds of compilation; this loop is not the closed loop's bottleneck, the policy is)
-        advance(x, v, c, s, u, h, 1, ch, sh, ph, pm, qm, 0, n_rows, True)
+        advance(x, v, c, s, u, h, np.int64(1), ch, sh, ph, np.int64(pm), np.int64(qm), np.int64(0),
+                n_rows, np.bool_(True))
         for i in range(n_ref):
             x_min[i] = min(x_min[i], x[i])
             x_max[i] = max(x_max[i], x[i])
@@ -241,7 +242,7 @@ def _make_probed(p_mode, q_mode):
         else:
             probed_interval(state, probe, ph, tk.h, tk.substeps, p_mode, q_mode)
         energies(physics, state, p_mode, q_mode, False)
-        return finish(physics, task, state, rows, obs, q_mode, False)
+        return finish(physics, task, state, rows, obs, np.int64(q_mode), np.bool_(False))
     return closed_loop_probed_step
 
 

@@ -404,7 +404,9 @@ def _make_closed_loop(p_mode, q_mode, per_row):
     # fold away and the shared-physics RK4 loop vectorises) and keys its on-disk cache on them.
     # p_mode = q_mode = RUN_TIME: the modes are read from the physics record at run time.
     # Steps 1, 3 and 4 are the helpers above (3 inlined: the modes must be constants there for
-    # SIMD; 1 and 4 plain calls, compiled once for every mode pair).
+    # SIMD; 1 and 4 plain calls, compiled once for every mode pair: the constants they and
+    # dynamics.advance get are passed as np.int64 / np.bool_, not as numba Literal types, which
+    # would compile them again for each pair).
     def closed_loop_step(actions, physics, task, state, rows, obs):
         tk = task[0]
         bad = hold(actions, tk.u_max, state, rows)
@@ -421,13 +423,13 @@ def _make_closed_loop(p_mode, q_mode, per_row):
                 ch = math.cos(0.5 * ph.omega * h)
                 sh = math.sin(0.5 * ph.omega * h)
                 advance(x, v, c, s, u, h, substeps, ch, sh, ph, ph.p_mode, ph.q_mode, i, i + 1,
-                        False)
+                        np.bool_(False))
         elif p_mode == RUN_TIME:  # one physics row, modes read at run time (generic kernel)
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
             sh = math.sin(0.5 * ph.omega * h)
-            advance(x, v, c, s, u, h, substeps, ch, sh, ph, ph.p_mode, ph.q_mode, 0, n_rows,
-                    False)
+            advance(x, v, c, s, u, h, substeps, ch, sh, ph, ph.p_mode, ph.q_mode, np.int64(0),
+                    n_rows, np.bool_(False))
         else:
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
@@ -439,9 +441,10 @@ def _make_closed_loop(p_mode, q_mode, per_row):
                 if c[i] != c[0] or s[i] != s[0]:
                     shared = False
                     break
-            advance(x, v, c, s, u, h, substeps, ch, sh, ph, p_mode, q_mode, 0, n_rows, shared)
+            advance(x, v, c, s, u, h, substeps, ch, sh, ph, np.int64(p_mode), np.int64(q_mode),
+                    np.int64(0), n_rows, shared)
         energies(physics, state, p_mode, q_mode, per_row)
-        return finish(physics, task, state, rows, obs, q_mode, per_row)
+        return finish(physics, task, state, rows, obs, np.int64(q_mode), np.bool_(per_row))
     return closed_loop_step
 
 

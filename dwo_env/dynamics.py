@@ -227,7 +227,12 @@ def rk4(x, v, c, s, u, h, ch, sh, ph, pm, qm):
 
 # not inline="always" (numba-level inlining copies the loop into every caller's IR before
 # typing): LLVM inlines it into each kernel all the same, with the callers' constant modes, so
-# the kernels run as fast (bench_env, same run) and compile about a quarter faster
+# the kernels run as fast (bench_env, same run) and compile about a quarter faster.
+# Callers pass the modes, ``n``, ``lo`` and ``shared`` as run-time types (``np.int64(...)``,
+# ``np.bool_(...)``): numba types a constant argument (a closure's mode, a literal 0) as its
+# own ``Literal`` type, so each mode pair would compile its own copy of this function (6-8 s
+# each); typed as plain int64 and bool it is compiled once, and LLVM still folds the constants
+# after inlining (bench_env's ratios, same run; the dumps bitwise)
 @njit(cache=True)
 def advance(x, v, c, s, u, h, n, ch, sh, ph, pm, qm, lo, hi, shared):
     """The one substep loop: rows ``lo..hi-1`` of ``x, v`` (forcing phase ``c, s``, held
@@ -318,20 +323,21 @@ def integrate(x0, v0, t0, h, n, physics, out_x, out_v):
 
 def _make_batch(p_mode, q_mode):
     # p_mode, q_mode: ints closed over, compiled as constants (and part of numba's cache key);
-    # RUN_TIME reads the modes from the record (the generic, branchy kernel)
+    # RUN_TIME reads the modes from the record (the generic, branchy kernel); passed to advance
+    # as np.int64 (its comment: one compile of advance for every kernel)
     # the branch is taken here, in Python: the compiled kernel holds one substep loop
     if p_mode == RUN_TIME:
         def batch(x, v, c, s, u, h, n, physics):
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
             sh = math.sin(0.5 * ph.omega * h)
-            advance(x, v, c, s, u, h, n, ch, sh, ph, ph.p_mode, ph.q_mode, 0, x.shape[0], False)
+            advance(x, v, c, s, u, h, n, ch, sh, ph, ph.p_mode, ph.q_mode, np.int64(0), x.shape[0], np.bool_(False))
     else:
         def batch(x, v, c, s, u, h, n, physics):
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
             sh = math.sin(0.5 * ph.omega * h)
-            advance(x, v, c, s, u, h, n, ch, sh, ph, p_mode, q_mode, 0, x.shape[0], False)
+            advance(x, v, c, s, u, h, n, ch, sh, ph, np.int64(p_mode), np.int64(q_mode), np.int64(0), x.shape[0], np.bool_(False))
     return batch
 
 

@@ -193,3 +193,27 @@ def test_rk4_step_agrees_with_integrate():
     for k in range(5):
         xs, vs = d.rk4_step(k * 0.01, xs, vs, 0.0, 0.01, A)
     assert xs == pytest.approx(x[-1], abs=1e-15) and vs == pytest.approx(v[-1], abs=1e-15)
+
+
+def test_shared_kernels_are_typed_once_not_per_mode_pair():
+    """The helpers every kernel calls (``advance``, ``core.finish``) get the power modes as
+    run-time ints, not numba ``Literal`` types: a literal signature compiles them again for every
+    mode pair (6-8 s each), which once cost the test suite minutes. The kernels are built here
+    without the disk cache, so their calls are typed in this process whatever the cache holds."""
+    from numba import njit
+    from numba.core import types
+
+    from dwo_env import DoubleWellEnv, core
+
+    env = DoubleWellEnv()
+    env.reset(seed=0)
+    sig = tuple(core._typeof(a) for a in env.unwrapped._kernel_args)
+    x = np.full(3, 0.2)
+    for pm, qm in ((2, 4), (3, 6)):
+        njit(d._make_batch(pm, qm))(x, np.zeros(3), np.ones(3), np.zeros(3), np.zeros(3), 0.01, 2,
+                                    d.physics_record(OscillatorParams()))
+        njit(core._make_closed_loop(pm, qm, False)).compile(sig)
+    for fn in (d.advance, core.finish):
+        assert fn.signatures, fn.__name__
+        literal = [sig for sig in fn.signatures if any(isinstance(a, types.Literal) for a in sig)]
+        assert not literal, (fn.__name__, literal)
