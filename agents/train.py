@@ -41,7 +41,7 @@ ALGOS = ("ppo", "sac", "td3")
 
 __all__ = ["load_hyperparams", "train", "make_model", "LinearSchedule", "widen_inputs", "algo_class", "load_run", "ALGOS",
            "make_eval_callback", "make_checkpoint_callback", "latest_checkpoint", "learning_curve",
-           "TASK_METRIC", "parse_seeds", "parameters_sha256"]
+           "TASK_METRIC", "parse_seeds", "parameters_sha256", "reset_log_std"]
 
 
 def algo_class(algo: str):
@@ -132,7 +132,8 @@ def make_model(algo: str, hp: dict, venv, seed: int, tensorboard_log: str | None
     ``learning_rate`` and ``clip_range`` may be rl-zoo3 linear schedules (``lin_1e-3``:
     [`LinearSchedule`][agents.train])."""
     cls = algo_class(algo)
-    skip = {"n_envs", "n_timesteps", "env_kwargs", "policy", "policy_kwargs", "normalize"}
+    skip = {"n_envs", "n_timesteps", "env_kwargs", "policy", "policy_kwargs", "normalize",
+            "init_log_std"}
     kwargs = {k: _schedule(k, v) if k in SCHEDULED else v for k, v in hp.items() if k not in skip}
     return cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", verbose=0,
                policy_kwargs=_policy_kwargs(hp.get("policy_kwargs")),
@@ -322,7 +323,12 @@ def train(algo: str = "ppo", task: str = "suppress", seed: int = 0, *, timesteps
         Start from this saved model's weights (fine-tuning, e.g. a curriculum over effort
         weights or ``u_max``); recorded in the config. A model with fewer observation columns
         (no ``observe_params``) is widened by [`widen_inputs`][agents.train.widen_inputs] (zero weights on the new
-        columns: the same policy to start with).
+        columns: the same policy to start with). The hyperparameter ``init_log_std`` (a float)
+        then sets the warm start's exploration: the Gaussian policy's state-independent
+        ``log_std`` (every action dimension) is set to it after the weights are loaded (a
+        fine-tune for a wider task needs more exploration than the converged warm start keeps;
+        [`reset_log_std`][agents.train.reset_log_std]). It is refused without ``init_model``:
+        a fresh model takes ``policy_kwargs``' ``log_std_init``.
     eval_freq : int
         > 0: evaluate every ``eval_freq`` steps with [`agents.evaluate.evaluate`][agents.evaluate.evaluate] (``eval_n``
         starts, ``eval_periods`` periods, ``eval_transient``) and keep ``best_model.zip`` by
@@ -389,10 +395,14 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
             hp["env_kwargs"].update(env_kwargs)
         if timesteps is not None:
             hp["n_timesteps"] = int(timesteps)
+        if hp.get("init_log_std") is not None and init_model is None:
+            raise ValueError(f"init_log_std={hp['init_log_std']!r}: only with init_model (a fresh "
+                             "model takes policy_kwargs' log_std_init)")
         run = Path(out) / (name or f"{algo}_{task}_s{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
         run.mkdir(parents=True, exist_ok=True)
     n_timesteps = int(float(hp["n_timesteps"]))
     done = start[1] if start else 0
+    log_std = hp.get("init_log_std")
     # info_keys=(): the learner reads no per-step info key (building the dicts costs as much as
     # the batched step); SB3's terminal_observation and TimeLimit.truncated are still passed
     venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed + done, info_keys=(),
@@ -415,6 +425,8 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
             else:
                 widen_inputs(src.policy, model.policy)
             hp["init_model"] = str(init_model)
+            if log_std is not None:
+                reset_log_std(model.policy, log_std)
     model.set_logger(_make_logger(run, tensorboard))
     if not start:
         (run / "config.yml").write_text(yaml.safe_dump({"algo": algo, "task": task, **hp}, sort_keys=True))
@@ -461,6 +473,32 @@ def parameters_sha256(model) -> str:
         h.update(f"{name}:{t.dtype}:{tuple(t.shape)}:".encode())
         h.update(t.numpy().tobytes())
     return h.hexdigest()
+
+
+def reset_log_std(policy, value) -> None:
+    """Set an actor-critic policy's state-independent ``log_std`` (a Gaussian policy without
+    gSDE: PPO's default) to ``value`` in every action dimension, in place (the ``init_log_std``
+    of [`train`][agents.train.train]'s warm start).
+
+    Raises
+    ------
+    ValueError
+        ``value`` is not a finite number in [-20, 2], or the policy has no such ``log_std``.
+    """
+    import torch  # lazy: an optional extra, needed only here
+
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"init_log_std={value!r}: allowed a finite number in [-20, 2]") from None
+    if not (math.isfinite(v) and -20.0 <= v <= 2.0):
+        raise ValueError(f"init_log_std={value!r}: allowed a finite number in [-20, 2]")
+    log_std = getattr(policy, "log_std", None)
+    if not isinstance(log_std, torch.nn.Parameter) or getattr(policy, "use_sde", False):
+        raise ValueError(f"init_log_std: {type(policy).__name__} has no state-independent log_std "
+                         "(only a Gaussian actor-critic policy without gSDE, PPO's default, has one)")
+    with torch.no_grad():
+        log_std.fill_(v)
 
 
 def widen_inputs(src_policy, dst_policy) -> None:

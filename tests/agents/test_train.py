@@ -160,6 +160,61 @@ def test_widen_inputs_refuses_sac():
         widen_inputs(small.policy, big.policy)
 
 
+
+def test_reset_log_std_sets_every_dimension_and_refuses_bad_values():
+    import stable_baselines3 as sb3
+    import torch
+
+    from agents.train import reset_log_std
+    from dwo_env.vector_env import make_sb3_vec_env
+
+    ppo = sb3.PPO("MlpPolicy", make_sb3_vec_env(1, seed=0, task="suppress"), seed=0, device="cpu",
+                  policy_kwargs={"log_std_init": -1.0})
+    reset_log_std(ppo.policy, -2.5)
+    assert torch.equal(ppo.policy.log_std.detach(), torch.full_like(ppo.policy.log_std, -2.5))
+    for bad in (float("nan"), 3.0, -21.0, "x"):
+        with pytest.raises(ValueError, match=r"init_log_std.*\[-20, 2\]"):
+            reset_log_std(ppo.policy, bad)
+    sde = sb3.PPO("MlpPolicy", make_sb3_vec_env(1, seed=0, task="suppress"), seed=0, device="cpu",
+                  use_sde=True)
+    with pytest.raises(ValueError, match="no state-independent log_std"):
+        reset_log_std(sde.policy, -2.0)
+
+
+def test_init_log_std_resets_the_warm_start_and_is_refused_without_one(tmp_path):
+    import yaml
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.train import algo_class, train
+
+    with pytest.raises(ValueError, match="init_log_std.*only with init_model"):
+        train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name="x",
+              hyperparams=dict(_TINY["hyperparams"], init_log_std=-2.0),
+              env_kwargs=_TINY["env_kwargs"], progress_bar=False)
+    assert not (tmp_path / "x").exists()  # refused before the run folder is made
+    src = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name="src", **_TINY)
+    src_std = algo_class("ppo").load(src / "model.zip", device="cpu").policy.log_std.detach().clone()
+
+    class AtStart(BaseCallback):
+        seen = None
+
+        def _on_training_start(self):
+            AtStart.seen = self.model.policy.log_std.detach().clone()
+
+        def _on_step(self):
+            return True
+
+    for log_std in (None, -2.75):
+        hp = dict(_TINY["hyperparams"], **({} if log_std is None else {"init_log_std": log_std}))
+        run = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name=f"ft{log_std}",
+                    hyperparams=hp, env_kwargs=_TINY["env_kwargs"], progress_bar=False,
+                    init_model=src / "model.zip", callback=AtStart())
+        want = src_std if log_std is None else src_std.new_full(src_std.shape, log_std)
+        assert AtStart.seen.equal(want)
+        cfg = yaml.safe_load((run / "config.yml").read_text())
+        assert cfg.get("init_log_std") == log_std
+
+
 _TINY = dict(hyperparams={"n_steps": 64, "batch_size": 128, "n_epochs": 1, "n_envs": 2},
              env_kwargs={"max_periods": 5}, progress_bar=False)
 
