@@ -495,8 +495,9 @@ def reset_log_std(policy, value) -> None:
         raise ValueError(f"init_log_std={value!r}: allowed a finite number in [-20, 2]")
     log_std = getattr(policy, "log_std", None)
     if not isinstance(log_std, torch.nn.Parameter) or getattr(policy, "use_sde", False):
-        raise ValueError(f"init_log_std: {type(policy).__name__} has no state-independent log_std "
-                         "(only a Gaussian actor-critic policy without gSDE, PPO's default, has one)")
+        raise ValueError(f"init_log_std: {type(policy).__name__} has no state-independent "
+                         "log_std (only a Gaussian actor-critic policy without gSDE, PPO's "
+                         "default, has one)")
     with torch.no_grad():
         log_std.fill_(v)
 

@@ -331,13 +331,15 @@ def _make_batch(p_mode, q_mode):
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
             sh = math.sin(0.5 * ph.omega * h)
-            advance(x, v, c, s, u, h, n, ch, sh, ph, ph.p_mode, ph.q_mode, np.int64(0), x.shape[0], np.bool_(False))
+            advance(x, v, c, s, u, h, n, ch, sh, ph, ph.p_mode, ph.q_mode, np.int64(0), x.shape[0],
+                    np.bool_(False))
     else:
         def batch(x, v, c, s, u, h, n, physics):
             ph = physics[0]
             ch = math.cos(0.5 * ph.omega * h)
             sh = math.sin(0.5 * ph.omega * h)
-            advance(x, v, c, s, u, h, n, ch, sh, ph, np.int64(p_mode), np.int64(q_mode), np.int64(0), x.shape[0], np.bool_(False))
+            advance(x, v, c, s, u, h, n, ch, sh, ph, np.int64(p_mode), np.int64(q_mode), np.int64(0),
+                    x.shape[0], np.bool_(False))
     return batch
 
 

@@ -193,7 +193,8 @@ def test_init_log_std_resets_the_warm_start_and_is_refused_without_one(tmp_path)
               env_kwargs=_TINY["env_kwargs"], progress_bar=False)
     assert not (tmp_path / "x").exists()  # refused before the run folder is made
     src = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name="src", **_TINY)
-    src_std = algo_class("ppo").load(src / "model.zip", device="cpu").policy.log_std.detach().clone()
+    src_model = algo_class("ppo").load(src / "model.zip", device="cpu")
+    src_std = src_model.policy.log_std.detach().clone()
 
     class AtStart(BaseCallback):
         seen = None
@@ -206,9 +207,9 @@ def test_init_log_std_resets_the_warm_start_and_is_refused_without_one(tmp_path)
 
     for log_std in (None, -2.75):
         hp = dict(_TINY["hyperparams"], **({} if log_std is None else {"init_log_std": log_std}))
-        run = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path), name=f"ft{log_std}",
-                    hyperparams=hp, env_kwargs=_TINY["env_kwargs"], progress_bar=False,
-                    init_model=src / "model.zip", callback=AtStart())
+        run = train("ppo", "suppress", seed=0, timesteps=128, out=str(tmp_path),
+                    name=f"ft{log_std}", hyperparams=hp, env_kwargs=_TINY["env_kwargs"],
+                    progress_bar=False, init_model=src / "model.zip", callback=AtStart())
         want = src_std if log_std is None else src_std.new_full(src_std.shape, log_std)
         assert AtStart.seen.equal(want)
         cfg = yaml.safe_load((run / "config.yml").read_text())
