@@ -26,13 +26,21 @@ DoubleWell-v0: &suppress
 
 DoubleWellSuppress-v0: *suppress
 
+# tuned for wall time on 2 cores (issue 19): SAC's cost is its gradient steps (one per vector
+# step, overhead-bound at ~5 ms each here), so 64 envs take a quarter of the gradient steps per
+# env step, with batch 512 and lr 1e-3 for the larger steps. Before: 16 envs, batch 256, lr 3e-4
+# (the card of pretrained:jump_sac until issue 19: 1e6 steps in 317 s). Seeds 0-2, 1e6 steps,
+# dwo train's periodic evaluation (--eval-freq 125000 --eval-n 16): 165 s (seed 0, the other
+# core busy) to 246 s, met 1.00 from 3.75e5 steps on; the best models of seeds 0 and 1 beat the
+# old card on return, RMS u, in_target, switch time and switching effort. pretrained:jump_sac is
+# seed 1's, pretrained:jump_sac_hold a fine-tune of seed 0's (docs/agents.md).
 DoubleWellJump-v0:
-  n_envs: 16
+  n_envs: 64
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-3
   buffer_size: 1000000
-  batch_size: 256
+  batch_size: 512
   learning_starts: 10000
   gamma: 0.99
   tau: 0.005

@@ -289,11 +289,22 @@ def _stopped_train(monkeypatch):
 
 
 def test_reproduce_passes_the_cards_warm_start_to_training(monkeypatch, tmp_path):
-    # jump_sac_hold's warm start (jump_sac.zip) is the file it was trained from: it reaches train()
+    # a card warm-started from a shipped file (hyperparams.init_model, checked by its sha256; here
+    # jump_sac_hold as if fine-tuned from the shipped jump_sac.zip): the file reaches train()
+    import hashlib
+    from pathlib import Path
+
+    root = Path(pretrained.__file__).resolve().parents[2]
+    digest = hashlib.sha256((root / "agents/pretrained/jump_sac.zip").read_bytes()).hexdigest()
+    card = {k: v for k, v in pretrained.card("jump_sac_hold").items() if k != "warm_start_run"}
+    card["hyperparams"] = dict(card["hyperparams"], init_model="agents/pretrained/jump_sac.zip")
+    card["init_model_sha256"] = digest
+    monkeypatch.setattr(pretrained, "card", lambda name, *a, **k: card)
     seen = _stopped_train(monkeypatch)
     with pytest.raises(RuntimeError, match="stop"):
         main(["reproduce", "jump_sac_hold", "--steps", "256", "--no-progress", "--out", str(tmp_path)])
     assert seen["init_model"].name == "jump_sac.zip" and seen["init_model"].exists()
+    assert hashlib.sha256(seen["init_model"].read_bytes()).hexdigest() == digest
 
 
 def _best_model_card(monkeypatch, eval_freq):
