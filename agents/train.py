@@ -402,7 +402,6 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
         run.mkdir(parents=True, exist_ok=True)
     n_timesteps = int(float(hp["n_timesteps"]))
     done = start[1] if start else 0
-    log_std = hp.get("init_log_std")
     # info_keys=(): the learner reads no per-step info key (building the dicts costs as much as
     # the batched step); SB3's terminal_observation and TimeLimit.truncated are still passed
     venv = VecMonitor(make_sb3_vec_env(int(hp.get("n_envs", 1)), seed=seed + done, info_keys=(),
@@ -425,8 +424,8 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
             else:
                 widen_inputs(src.policy, model.policy)
             hp["init_model"] = str(init_model)
-            if log_std is not None:
-                reset_log_std(model.policy, log_std)
+            if hp.get("init_log_std") is not None:
+                reset_log_std(model.policy, hp["init_log_std"])
     model.set_logger(_make_logger(run, tensorboard))
     if not start:
         (run / "config.yml").write_text(yaml.safe_dump({"algo": algo, "task": task, **hp}, sort_keys=True))

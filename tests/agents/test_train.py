@@ -160,7 +160,6 @@ def test_widen_inputs_refuses_sac():
         widen_inputs(small.policy, big.policy)
 
 
-
 def test_reset_log_std_sets_every_dimension_and_refuses_bad_values():
     import stable_baselines3 as sb3
     import torch

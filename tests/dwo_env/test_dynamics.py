@@ -215,5 +215,5 @@ def test_shared_kernels_are_typed_once_not_per_mode_pair():
         njit(core._make_closed_loop(pm, qm, False)).compile(sig)
     for fn in (d.advance, core.finish):
         assert fn.signatures, fn.__name__
-        literal = [sig for sig in fn.signatures if any(isinstance(a, types.Literal) for a in sig)]
+        literal = [s for s in fn.signatures if any(isinstance(a, types.Literal) for a in s)]
         assert not literal, (fn.__name__, literal)
