@@ -198,7 +198,7 @@ def aggregate_results(results, label: str, out: Path | None = None, **meta) -> s
 
 def cmd_train(args):
     from .evaluate import evaluate, evaluation_kwargs  # lazy: keeps the CLI's start fast
-    from .train import algo_class, parse_seeds, train  # lazy: keeps the CLI's start fast
+    from .train import algo_class, checked_log_std, parse_seeds, train  # lazy: keeps the CLI's start fast
 
     if args.final_eval:
         _check_horizon(args._parser, args.final_periods, args.transient, "--final-periods")
@@ -213,6 +213,15 @@ def cmd_train(args):
         if not Path(args.init_model).is_file():
             args._parser.error(f"--init-model {args.init_model}: no such file (a model saved by SB3, e.g. a run's "
                                "best_model.zip)")
+    params = _kv(args.params, "--params")
+    if "init_log_std" in params and not args.resume:
+        if args.init_model is None:
+            args._parser.error("--params init_log_std: only with --init-model (a fresh model takes "
+                               "policy_kwargs' log_std_init)")
+        try:
+            checked_log_std(params["init_log_std"])
+        except ValueError as exc:
+            args._parser.error(f"--params {exc}")
     if args.shaping:
         env_kwargs["shaping"] = True
     common = dict(timesteps=int(float(args.timesteps)) if args.timesteps else None,
@@ -229,7 +238,7 @@ def cmd_train(args):
         except ValueError as exc:
             args._parser.error(str(exc).replace("seeds=", "--seeds "))
         base = dict(common, algo=args.algo, task=args.task, env_kwargs=env_kwargs,
-                    hyperparams=_kv(args.params, "--params"), init_model=args.init_model)
+                    hyperparams=params, init_model=args.init_model)
         if args.seeds is None:
             group = None
             configs = [dict(base, seed=args.seed, out=args.out)]

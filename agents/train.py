@@ -41,7 +41,8 @@ ALGOS = ("ppo", "sac", "td3")
 
 __all__ = ["load_hyperparams", "train", "make_model", "LinearSchedule", "widen_inputs", "algo_class", "load_run", "ALGOS",
            "make_eval_callback", "make_checkpoint_callback", "latest_checkpoint", "learning_curve",
-           "TASK_METRIC", "parse_seeds", "parameters_sha256", "reset_log_std"]
+           "TASK_METRIC", "parse_seeds", "parameters_sha256", "reset_log_std",
+           "checked_log_std"]
 
 
 def algo_class(algo: str):
@@ -395,9 +396,11 @@ def _train(algo, task, seed, timesteps, env_kwargs, hyperparams, out, name, tens
             hp["env_kwargs"].update(env_kwargs)
         if timesteps is not None:
             hp["n_timesteps"] = int(timesteps)
-        if hp.get("init_log_std") is not None and init_model is None:
-            raise ValueError(f"init_log_std={hp['init_log_std']!r}: only with init_model (a fresh "
-                             "model takes policy_kwargs' log_std_init)")
+        if hp.get("init_log_std") is not None:  # refused before the run folder is made
+            if init_model is None:
+                raise ValueError(f"init_log_std={hp['init_log_std']!r}: only with init_model (a "
+                                 "fresh model takes policy_kwargs' log_std_init)")
+            checked_log_std(hp["init_log_std"])
         run = Path(out) / (name or f"{algo}_{task}_s{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
         run.mkdir(parents=True, exist_ok=True)
     n_timesteps = int(float(hp["n_timesteps"]))
@@ -474,6 +477,18 @@ def parameters_sha256(model) -> str:
     return h.hexdigest()
 
 
+def checked_log_std(value) -> float:
+    """``value`` (an ``init_log_std``) as a float; a ValueError naming it unless it is a finite
+    number in [-20, 2]."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not (math.isfinite(v) and -20.0 <= v <= 2.0):
+        raise ValueError(f"init_log_std={value!r}: allowed a finite number in [-20, 2]")
+    return v
+
+
 def reset_log_std(policy, value) -> None:
     """Set an actor-critic policy's state-independent ``log_std`` (a Gaussian policy without
     gSDE: PPO's default) to ``value`` in every action dimension, in place (the ``init_log_std``
@@ -486,12 +501,7 @@ def reset_log_std(policy, value) -> None:
     """
     import torch  # lazy: an optional extra, needed only here
 
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"init_log_std={value!r}: allowed a finite number in [-20, 2]") from None
-    if not (math.isfinite(v) and -20.0 <= v <= 2.0):
-        raise ValueError(f"init_log_std={value!r}: allowed a finite number in [-20, 2]")
+    v = checked_log_std(value)
     log_std = getattr(policy, "log_std", None)
     if not isinstance(log_std, torch.nn.Parameter) or getattr(policy, "use_sde", False):
         raise ValueError(f"init_log_std: {type(policy).__name__} has no state-independent "

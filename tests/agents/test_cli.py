@@ -378,6 +378,26 @@ def test_train_init_model_warm_starts_and_is_checked(monkeypatch, tmp_path, caps
     assert seen["init_model"] == str(tmp_path / "m.zip")
 
 
+def test_train_init_log_std_needs_a_warm_start_and_a_range(monkeypatch, tmp_path, capsys):
+    """--params init_log_std is a usage error without --init-model or outside [-20, 2] (before
+    any training); with both it reaches train() as a hyperparameter."""
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--params", "init_log_std:-2", "--no-progress", "--out", str(tmp_path)])
+    assert exc.value.code == 2 and "init_log_std: only with --init-model" in capsys.readouterr().err
+    (tmp_path / "m.zip").write_bytes(b"")
+    for bad in ("5", "nan", "x"):
+        with pytest.raises(SystemExit) as exc:
+            main(["train", "--init-model", str(tmp_path / "m.zip"), "--params", f"init_log_std:{bad}",
+                  "--no-progress", "--out", str(tmp_path)])
+        assert exc.value.code == 2 and "[-20, 2]" in capsys.readouterr().err
+    assert not list(tmp_path.glob("ppo_*"))  # nothing was trained
+    seen = _stopped_train(monkeypatch)
+    with pytest.raises(RuntimeError, match="stop"):
+        main(["train", "--init-model", str(tmp_path / "m.zip"), "--params", "init_log_std:-2.5",
+              "--no-progress", "--out", str(tmp_path)])
+    assert seen["hyperparams"]["init_log_std"] == -2.5
+
+
 def test_reproduce_of_a_fine_tuned_card_retrains_its_warm_start_first(monkeypatch, tmp_path, capsys):
     """A card with warm_start_run (fine-tuned from another run's best_model.zip) is reproduced by
     retraining that run with its seed, hyperparameters and evaluation, whose rebuilt weights are
