@@ -71,6 +71,8 @@ def _numpy_layers(modules) -> list:
     ValueError naming the first layer it cannot run."""
     from torch import nn  # lazy: an optional extra, needed only here
 
+    from agents.nets import FastTanh  # lazy: needs torch
+
     out = []
     for mod in modules:
         if isinstance(mod, nn.Sequential):
@@ -78,7 +80,7 @@ def _numpy_layers(modules) -> list:
         elif isinstance(mod, nn.Linear):
             b = mod.bias.detach().numpy().copy() if mod.bias is not None else None
             out.append(("linear", (mod.weight.detach().numpy().T.copy(), b)))
-        elif isinstance(mod, nn.Tanh):
+        elif isinstance(mod, (nn.Tanh, FastTanh)):  # FastTanh: tanh to 3.5e-7 (agents.nets)
             out.append(("tanh", None))
         elif isinstance(mod, nn.ReLU):
             out.append(("relu", None))

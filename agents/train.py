@@ -88,9 +88,12 @@ def load_hyperparams(algo: str, task: str, path: str | os.PathLike | None = None
 def _policy_kwargs(spec):
     if spec is None or isinstance(spec, dict):
         return spec or {}
+    import importlib
+
     import torch  # noqa: F401  (rl-zoo3 style strings may name torch.nn activations)
 
-    return eval(spec, {"dict": dict, "nn": torch.nn, "torch": torch})  # rl-zoo3's convention
+    # rl-zoo3's convention; its eval also knows importlib (agents.nets.FastTanh is named that way)
+    return eval(spec, {"dict": dict, "nn": torch.nn, "torch": torch, "importlib": importlib})
 
 
 class LinearSchedule:

@@ -438,9 +438,21 @@ def numpy_vs_predict_us(hp, reps=300):
     return tuple(out)
 
 
+def with_torch_tanh(hp):
+    """``hp`` with [`agents.nets.FastTanh`][agents.nets.FastTanh] replaced by ``nn.Tanh`` (SB3's
+    default), or None when ``hp`` does not use it."""
+    pk = hp.get("policy_kwargs")
+    name = "activation_fn=importlib.import_module('agents.nets').FastTanh, "
+    if not isinstance(pk, str) or name not in pk:
+        return None
+    return dict(copy.deepcopy(hp), policy_kwargs=pk.replace(name, ""))
+
+
 def _activation(cfg):
-    """The hidden activation named in ``cfg``'s policy_kwargs ("tanh", SB3's default, or "relu")."""
-    return "relu" if "ReLU" in str(cfg.get("policy_kwargs")) else "tanh"
+    """The hidden activation named in ``cfg``'s policy_kwargs ("tanh", SB3's default, "relu", or
+    "fast tanh": [`agents.nets.FastTanh`][agents.nets.FastTanh])."""
+    pk = str(cfg.get("policy_kwargs"))
+    return "relu" if "ReLU" in pk else "fast tanh" if "FastTanh" in pk else "tanh"
 
 
 def _fmt_s(x):
@@ -487,6 +499,9 @@ def main(argv=None):
         for task in tasks_tp:
             cfgs = {w: config(task, w) for w in ("old", "prev", "new")}
             rs = {"old": [], "prev": [], "new": [], "new, SB3's PPO.train": [], "new, torch default threads": []}
+            plain = with_torch_tanh(cfgs["new"])
+            if plain is not None:  # the same configuration with nn.Tanh: what FastTanh buys
+                rs["new, torch's tanh"] = []
             b_old = int(cfgs["old"]["n_envs"]) * int(cfgs["old"]["n_steps"])
 
             def n_steps_of(w):  # whole rollouts: 6 old ones, or about 24 old rollouts' worth of steps
@@ -500,6 +515,8 @@ def main(argv=None):
                     rs[w].append(train_throughput(cfgs[w], task, n_steps_of(w)))
                 rs["new, SB3's PPO.train"].append(train_throughput(cfgs["new"], task, n_steps_of("new"),
                                                                    sb3_update=True))
+                if plain is not None:
+                    rs["new, torch's tanh"].append(train_throughput(plain, task, n_steps_of("new")))
                 if not quick:
                     rs["new, torch default threads"].append(train_throughput(cfgs["new"], task,
                                                                              n_steps_of("new"),
@@ -507,7 +524,7 @@ def main(argv=None):
             base = float(np.median(rs["old"]))
             rates[task] = {k: float(np.median(v)) for k, v in rs.items()}
             for key, v in rs.items():
-                cfg = cfgs[key.split(",")[0]]
+                cfg = plain if key == "new, torch's tanh" else cfgs[key.split(",")[0]]
                 label = f"{key} ({cfg['n_envs']}x{cfg['n_steps']}, b{cfg['batch_size']}, e{cfg['n_epochs']}, " \
                         f"{_activation(cfg)})"
                 med = float(np.median(v))
@@ -522,15 +539,16 @@ def main(argv=None):
                   f"with torch's {_DEFAULT_THREADS} threads, {np.median(t1):.1f} s with 1: "
                   f"{np.median(td) / np.median(t1):.1f}x", flush=True)
         print("\n== ceilings (env-steps/s; same run)")
-        print(f"{'task':<10}{'config':<8}{'env only':>12}{'policy fwd':>12}{'update':>12}{'policy':>12}"
+        print(f"{'task':<10}{'config':<18}{'env only':>12}{'policy fwd':>12}{'update':>12}{'policy':>12}"
               f"{'train':>10}{'train/min':>11}")
         for task in tasks_tp:
-            for which in ("old", "prev", "new"):
-                hp = config(task, which)
+            plain = with_torch_tanh(config(task, "new"))
+            for which in ("old", "prev", "new") + (("new, torch's tanh",) if plain is not None else ()):
+                hp = plain if which == "new, torch's tanh" else config(task, which)
                 env = env_ceiling(int(hp["n_envs"]), hp["env_kwargs"], 20_000 if quick else 400_000)
                 f, u, c = policy_ceiling(hp, reps=1 if quick else args.repeats)
                 tr = rates[task][which]
-                print(f"{task:<10}{which:<8}{env:>12.0f}{f:>12.0f}{u:>12.0f}{c:>12.0f}{tr:>10.0f}"
+                print(f"{task:<10}{which:<18}{env:>12.0f}{f:>12.0f}{u:>12.0f}{c:>12.0f}{tr:>10.0f}"
                       f"{tr / min(env, c):>10.2f}x", flush=True)
         pu, nu = numpy_vs_predict_us(config(tasks_tp[0], "new"))
         print(f"deterministic action, 32 rows: predict {pu:.0f} us, numpy_policy {nu:.0f} us ({pu / nu:.1f}x)")

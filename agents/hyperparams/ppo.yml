@@ -83,6 +83,12 @@ DoubleWellSuppress-v0: *suppress
 # 0.35 at lin_1e-3, 0.03 at lin_2e-3.
 # 48x48 nets: seeds 0-2 all pass (met 0.9975-1.00, switch 1.75-2.35) but at 41-44k steps/s
 # against this entry's 40-43k in the same session: the per-minibatch work, not the width, sets it.
+# Third tuning: agents.nets.FastTanh for the hidden units (tanh by Eigen's float rational
+# approximation, within 3.5e-7 of tanh; torch.tanh goes through MKL's VML here and cost about
+# 450 us per 2048x64 minibatch against FastTanh's ~100 us and a ReLU's 17 us). The whole training
+# ran 44-46k -> 55-56k steps/s (same session, three alternating runs each, load ~1). Seeds 0-2 first passed at 8.75e5, 6.25e5 and
+# 6.25e5 steps (18, 11, 12 s at 49-56k steps/s) and their final models pass (met 0.998-1.00);
+# with torch's tanh (bench_train's earlier runs) 5e5-1e6 steps.
 # The shipped jump card is two runs of this entry (docs/agents.md): seed 6 over 2e6 steps with dwo
 # train's periodic evaluation (--eval-freq 62500 --eval-n 16), then --init-model its best_model.zip
 # with --params learning_rate:lin_3e-4 --timesteps 1e6 and the same evaluation; that run's
@@ -104,7 +110,7 @@ DoubleWellJump-v0:
   sde_sample_freq: 4
   # squashed (tanh) actions: with plain clipping the effort penalty gives no gradient once the
   # mean leaves [-1, 1] and PPO keeps a chattering bang-bang hold
-  policy_kwargs: "dict(log_std_init=-0.5, squash_output=True, net_arch=dict(pi=[64, 64], vf=[64, 64]), optimizer_kwargs=dict(eps=1e-5, fused=True))"
+  policy_kwargs: "dict(log_std_init=-0.5, squash_output=True, activation_fn=importlib.import_module('agents.nets').FastTanh, net_arch=dict(pi=[64, 64], vf=[64, 64]), optimizer_kwargs=dict(eps=1e-5, fused=True))"
   env_kwargs:
     task: jump
     mu: 0.05

@@ -40,11 +40,15 @@ def test_rl_zoo3_trains_with_the_tuned_hyperparameters(tmp_path, env_id, task):
     else:
         assert model.lr_schedule(1.0) == model.lr_schedule(0.0) == lr
     assert model.policy_kwargs["log_std_init"] == (-0.5 if task == "jump" else -1.0)
-    # the yml's activation and fused Adam reach rl-zoo3's model (its policy_kwargs eval knows nn)
+    # the yml's activation and fused Adam reach rl-zoo3's model (its policy_kwargs eval knows nn
+    # and importlib)
     import torch
 
-    assert model.policy_kwargs.get("activation_fn", torch.nn.Tanh) is (torch.nn.Tanh if task == "jump"
+    from agents.nets import FastTanh
+
+    assert model.policy_kwargs.get("activation_fn", torch.nn.Tanh) is (FastTanh if task == "jump"
                                                                         else torch.nn.ReLU)
+    assert any(isinstance(m, FastTanh if task == "jump" else torch.nn.ReLU) for m in model.policy.modules())
     opt = model.policy.optimizer
     assert opt.defaults["fused"] is True and opt.defaults["eps"] == 1e-5
     if task == "jump":

@@ -38,6 +38,10 @@ def _models():
                               policy_kwargs={"activation_fn": nn.ReLU, "net_arch": [32, 16]})
     yield "ppo gsde squash", sb3.PPO("MlpPolicy", jump, seed=2, device="cpu", use_sde=True,
                                      policy_kwargs={"squash_output": True, "log_std_init": -0.5})
+    from agents.nets import FastTanh
+
+    yield "ppo gsde squash fast tanh", sb3.PPO("MlpPolicy", jump, seed=5, device="cpu", use_sde=True,
+                                               policy_kwargs={"squash_output": True, "activation_fn": FastTanh})
     yield "sac", sb3.SAC("MlpPolicy", jump, seed=3, device="cpu", buffer_size=100,
                          policy_kwargs={"net_arch": [64, 64]})
     yield "td3", sb3.TD3("MlpPolicy", sup, seed=4, device="cpu", buffer_size=100)
