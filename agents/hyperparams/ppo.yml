@@ -86,10 +86,12 @@ DoubleWellSuppress-v0: *suppress
 # Third tuning: agents.nets.FastTanh for the hidden units (tanh by Eigen's float rational
 # approximation, within 3.5e-7 of tanh; torch.tanh goes through MKL's VML here and cost about
 # 450 us per 2048x64 minibatch against FastTanh's ~100 us and a ReLU's 17 us). The whole training
-# ran 44-46k -> 55-56k steps/s (same session, three alternating runs each, load ~1). Seeds 0-2 first passed at 8.75e5, 6.25e5 and
-# 6.25e5 steps (18, 11, 12 s at 49-56k steps/s) and their final models pass (met 0.998-1.00);
-# with torch's tanh (bench_train's earlier runs) 5e5-1e6 steps.
-# The shipped jump card is two runs of this entry (docs/agents.md): seed 6 over 2e6 steps with dwo
+# ran 44-46k -> 55-56k steps/s (same session, three alternating runs each, load ~1), and 50.0k ->
+# 58.0k in one bench_train run. Seeds 0-2 first passed at 8.75e5, 6.25e5 and 6.25e5 steps (14.7,
+# 10.5, 10.6 s at 59k steps/s) and their final models pass (met 0.998-1.00); with torch's tanh
+# (bench_train's earlier runs) 5e5-1e6 steps.
+# The shipped jump card is two runs of this entry before FastTanh (torch's tanh; the same recipe
+# with FastTanh, seeds 0-11 and 11 fine-tunes, did not match it: docs/agents.md): seed 6 over 2e6 steps with dwo
 # train's periodic evaluation (--eval-freq 62500 --eval-n 16), then --init-model its best_model.zip
 # with --params learning_rate:lin_3e-4 --timesteps 1e6 and the same evaluation; that run's
 # best_model.zip beats the card before issue 19 on return, RMS u, switch time and effort and
