@@ -10,9 +10,10 @@ rational approximation that Eigen uses for float tanh (Eigen 3.4
     tanh(x) ~ x * P(x^2) / Q(x^2),   x clamped to [-7.90531, 7.90531],   tanh(x) = x for |x| < 4e-4,
 
 P of degree 6 and Q of degree 3 in x^2, evaluated by Horner in float32 without fused multiply-add,
-in a numba loop that LLVM vectorizes (about 70 us on the same minibatch). Its error against the
-float64 tanh is under 3.5e-7 absolute and relative everywhere (tested; ``torch.tanh``'s: 3e-8), it
-is +-1 from the clamp on (``torch.tanh`` from |x| = 9.01), and NaN stays NaN. The gradient is tanh's, ``1 - y^2`` of the output, through
+in a numba loop that LLVM vectorizes (about 85 us on the same minibatch, 105 us per call with the
+overhead). Its error against the float64 tanh is under 3.5e-7 absolute and relative everywhere
+(tested; ``torch.tanh``'s: 3e-8), it is +-1 from the clamp on (``torch.tanh`` from |x| = 9.01), and
+NaN stays NaN. The gradient is tanh's, ``1 - y^2`` of the output, through
 ``torch.ops.aten.tanh_backward`` (the kernel ``torch.tanh``'s autograd uses).
 
 The results are not bitwise ``torch.tanh``'s, so a model trained with ``FastTanh`` is a different
