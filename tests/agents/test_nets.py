@@ -67,7 +67,7 @@ def test_fast_tanh_module_forward_and_gradient():
     with torch.no_grad():  # the rollout path, without autograd
         assert torch.equal(act(x), y.detach())
     (y * w).sum().backward()
-    # the gradient is tanh's, 1 - y^2 of FastTanh's own output, and so torch.tanh's to 1e-6
+    # the gradient is tanh's, 1 - y^2 of FastTanh's own output, and so torch.tanh's to 3e-6
     expect = w * (1 - y.detach() ** 2)
     torch.testing.assert_close(x.grad, expect, rtol=0, atol=2e-6)
     x2 = x.detach().clone().requires_grad_(True)
@@ -96,7 +96,7 @@ def test_a_fast_tanh_model_saves_loads_and_acts_the_same(tmp_path):
     assert np.array_equal(back.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
 
 
-def test_the_jump_entry_trains_with_fast_tanh():
+def test_the_jump_entry_names_fast_tanh_as_its_activation():
     from agents.nets import FastTanh
     from agents.train import _policy_kwargs, load_hyperparams
 
