@@ -438,6 +438,9 @@ def numpy_vs_predict_us(hp, reps=300):
     return tuple(out)
 
 
+TORCH_TANH = "new, torch's tanh"  # the row of the tuned entry with nn.Tanh in place of FastTanh
+
+
 def with_torch_tanh(hp):
     """``hp`` with [`agents.nets.FastTanh`][agents.nets.FastTanh] replaced by ``nn.Tanh`` (SB3's
     default), or None when ``hp`` does not use it."""
@@ -493,15 +496,15 @@ def main(argv=None):
     t_start = time.perf_counter()
     tasks_tp = [t for t in args.tasks if t != "noninvasive"] or ["suppress"]
     if not args.no_throughput:
-        rates = {}
+        rates, torch_tanh = {}, {}  # torch_tanh[task]: with_torch_tanh of its new entry (or None)
         print("\n== throughput (env-steps/s of train, medians of %d; same run)" % args.repeats)
         print(f"{'task':<10}{'config':<52}{'steps/s':>10}{'vs old':>9}")
         for task in tasks_tp:
             cfgs = {w: config(task, w) for w in ("old", "prev", "new")}
             rs = {"old": [], "prev": [], "new": [], "new, SB3's PPO.train": [], "new, torch default threads": []}
-            plain = with_torch_tanh(cfgs["new"])
+            plain = torch_tanh[task] = with_torch_tanh(cfgs["new"])
             if plain is not None:  # the same configuration with nn.Tanh: what FastTanh buys
-                rs["new, torch's tanh"] = []
+                rs[TORCH_TANH] = []
             b_old = int(cfgs["old"]["n_envs"]) * int(cfgs["old"]["n_steps"])
 
             def n_steps_of(w):  # whole rollouts: 6 old ones, or about 24 old rollouts' worth of steps
@@ -516,7 +519,7 @@ def main(argv=None):
                 rs["new, SB3's PPO.train"].append(train_throughput(cfgs["new"], task, n_steps_of("new"),
                                                                    sb3_update=True))
                 if plain is not None:
-                    rs["new, torch's tanh"].append(train_throughput(plain, task, n_steps_of("new")))
+                    rs[TORCH_TANH].append(train_throughput(plain, task, n_steps_of("new")))
                 if not quick:
                     rs["new, torch default threads"].append(train_throughput(cfgs["new"], task,
                                                                              n_steps_of("new"),
@@ -524,7 +527,7 @@ def main(argv=None):
             base = float(np.median(rs["old"]))
             rates[task] = {k: float(np.median(v)) for k, v in rs.items()}
             for key, v in rs.items():
-                cfg = plain if key == "new, torch's tanh" else cfgs[key.split(",")[0]]
+                cfg = plain if key == TORCH_TANH else cfgs[key.split(",")[0]]
                 label = f"{key} ({cfg['n_envs']}x{cfg['n_steps']}, b{cfg['batch_size']}, e{cfg['n_epochs']}, " \
                         f"{_activation(cfg)})"
                 med = float(np.median(v))
@@ -542,9 +545,9 @@ def main(argv=None):
         print(f"{'task':<10}{'config':<18}{'env only':>12}{'policy fwd':>12}{'update':>12}{'policy':>12}"
               f"{'train':>10}{'train/min':>11}")
         for task in tasks_tp:
-            plain = with_torch_tanh(config(task, "new"))
-            for which in ("old", "prev", "new") + (("new, torch's tanh",) if plain is not None else ()):
-                hp = plain if which == "new, torch's tanh" else config(task, which)
+            plain = torch_tanh[task]
+            for which in ("old", "prev", "new") + ((TORCH_TANH,) if plain is not None else ()):
+                hp = plain if which == TORCH_TANH else config(task, which)
                 env = env_ceiling(int(hp["n_envs"]), hp["env_kwargs"], 20_000 if quick else 400_000)
                 f, u, c = policy_ceiling(hp, reps=1 if quick else args.repeats)
                 tr = rates[task][which]
