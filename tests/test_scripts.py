@@ -81,3 +81,27 @@ def test_package_pretrained_records_the_run_a_fine_tune_started_from(tmp_path):
                    hyperparams=tiny, init_model=first / "best_model.zip")
     with pytest.raises(SystemExit, match="only one stage is recorded"):
         rec(str(second / "model.zip"))
+
+
+def test_dr_box_checks_its_arguments_and_writes_every_point(tmp_path, capsys):
+    ns = runpy.run_path(str(ROOT / "scripts" / "dr_box.py"), run_name="dwo_script_under_test")
+    with pytest.raises(SystemExit):
+        ns["main"](["--n", "0"])
+    assert "--n must be >= 1, got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        ns["main"](["--periods", "149"])
+    assert "--periods must be >= 150" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="neither pretrained:NAME nor a model file"):
+        ns["main"](["--models", str(tmp_path / "missing.zip"), "--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        ns["main"](["--pq", "0.5"])
+    assert "--pq: pairs p:q of numbers" in capsys.readouterr().err
+    # one point (the default grid is 25, ~5 min): mu = 0.24 at the box's centre, where the
+    # shipped agent regularizes every start of its card
+    ns["main"](["--n", "2", "--periods", "150", "--mus", "0.24", "--pq", "0.5:2.5", "--out", str(tmp_path)])
+    import json
+
+    res = json.loads((tmp_path / "dr_box.json").read_text())["results"]["pretrained:suppress_dr"]
+    assert set(res) == {"0.24 0.5 2.5"}
+    assert res["0.24 0.5 2.5"]["regular"] == 1.0 and 0 < res["0.24 0.5 2.5"]["u_rms"] < 0.01
+    assert "| 0.24 | 0.5 | 2.5 | 1.00 /" in (tmp_path / "dr_box.md").read_text()

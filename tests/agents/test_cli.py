@@ -262,16 +262,43 @@ def test_reproduce_run_with_another_config_is_only_a_quick_check(tmp_path, capsy
     assert "was not trained with the card's" in out and f"steps 128 vs {int(pretrained.card('suppress')['hyperparams']['n_timesteps']):,}" in out
 
 
-def test_reproduce_refuses_a_warm_start_that_is_not_the_cards(capsys):
-    # suppress_dr was warm-started from the suppress agent shipped before suppress was retrained:
-    # its card records that file's sha256, so reproducing it from today's suppress.zip is refused
-    card = pretrained.card("suppress_dr")
-    assert card["hyperparams"]["init_model"] == "agents/pretrained/suppress.zip"
+def test_reproduce_refuses_a_warm_start_that_is_not_the_cards(monkeypatch, capsys):
+    # a card warm-started from a shipped file that has changed since (the sha256 it records is not
+    # the file's: suppress_dr, before issue 19 re-shipped it, named suppress.zip as it was then)
+    card = {k: v for k, v in pretrained.card("suppress_dr").items() if k != "warm_start_run"}
+    card["hyperparams"] = dict(card["hyperparams"], init_model="agents/pretrained/suppress.zip")
+    card["init_model_sha256"] = "0" * 64
+    monkeypatch.setattr(pretrained, "card", lambda name, *a, **k: card)
     with pytest.raises(SystemExit) as exc:
         main(["reproduce", "suppress_dr", "--steps", "256", "--no-progress"])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "warm-started from agents/pretrained/suppress.zip" in err and card["init_model_sha256"] in err
+    assert "warm-started from agents/pretrained/suppress.zip" in err and "0" * 64 in err
+
+
+def test_reproduce_refuses_a_missing_warm_start(monkeypatch, capsys):
+    card = {k: v for k, v in pretrained.card("suppress_dr").items() if k != "warm_start_run"}
+    card["hyperparams"] = dict(card["hyperparams"], init_model="agents/pretrained/no_such_agent.zip")
+    card["init_model_sha256"] = "0" * 64
+    monkeypatch.setattr(pretrained, "card", lambda name, *a, **k: card)
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "suppress_dr", "--steps", "256", "--no-progress"])
+    assert exc.value.code == 2
+    assert "no_such_agent.zip, which is missing" in capsys.readouterr().err
+
+
+def test_the_shipped_suppress_dr_retrains_its_warm_start_run(monkeypatch, tmp_path, capsys):
+    # the re-shipped suppress_dr is fine-tuned from a dwo train run (warm_start_run), not from a
+    # shipped file: reproduce retrains that run first (here only until the stub stops it)
+    card = pretrained.card("suppress_dr")
+    assert card["hyperparams"]["init_model"] == "warm_start_run/model.zip"
+    ws = card["warm_start_run"]
+    assert "randomize" not in ws["env_kwargs"] and "randomize" in card["env_kwargs"]
+    seen = _stopped_train(monkeypatch)
+    with pytest.raises(RuntimeError, match="stop"):
+        main(["reproduce", "suppress_dr", "--steps", "256", "--no-progress", "--out", str(tmp_path)])
+    assert seen["config"]["env_kwargs"] == ws["env_kwargs"] and "init_model" not in seen
+    assert "retraining the run suppress_dr was warm-started from" in capsys.readouterr().out
 
 
 def _stopped_train(monkeypatch):
