@@ -45,8 +45,9 @@ def main(argv=None):
     ap.add_argument("--models", nargs="+", default=["pretrained:suppress_dr"],
                     help="pretrained:NAME or PPO model files (they observe mu, p, q)")
     ap.add_argument("--n", type=int, default=16, help="initial conditions per point (>= 1)")
-    ap.add_argument("--periods", type=int, default=300, help="forcing periods per start (>= 150: the 100-period transient "
-                    "and the 0-1 test's 50 samples after it)")
+    ap.add_argument("--periods", type=int, default=300,
+                    help="forcing periods per start (>= 150: the 100-period transient and the 0-1 "
+                         "test's 50 samples after it)")
     ap.add_argument("--mus", nargs="+", type=float, default=list(MUS), help="forcing amplitudes")
     ap.add_argument("--pq", nargs="+", default=[f"{p}:{q}" for p, q in PQ],
                     help="(p, q) pairs as p:q (gamma = q at each)")
