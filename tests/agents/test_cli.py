@@ -262,29 +262,22 @@ def test_reproduce_run_with_another_config_is_only_a_quick_check(tmp_path, capsy
     assert "was not trained with the card's" in out and f"steps 128 vs {int(pretrained.card('suppress')['hyperparams']['n_timesteps']):,}" in out
 
 
-def test_reproduce_refuses_a_warm_start_that_is_not_the_cards(monkeypatch, capsys):
-    # a card warm-started from a shipped file that has changed since (the sha256 it records is not
-    # the file's: suppress_dr, before issue 19 re-shipped it, named suppress.zip as it was then)
+@pytest.mark.parametrize("init_model, says", [
+    # a shipped file that has changed since (the sha256 the card records is not the file's:
+    # suppress_dr, before issue 19 re-shipped it, named suppress.zip as it was then)
+    ("agents/pretrained/suppress.zip", "has sha256"),
+    ("agents/pretrained/no_such_agent.zip", "is missing"),
+])
+def test_reproduce_refuses_a_warm_start_that_is_not_the_cards(monkeypatch, capsys, init_model, says):
     card = {k: v for k, v in pretrained.card("suppress_dr").items() if k != "warm_start_run"}
-    card["hyperparams"] = dict(card["hyperparams"], init_model="agents/pretrained/suppress.zip")
+    card["hyperparams"] = dict(card["hyperparams"], init_model=init_model)
     card["init_model_sha256"] = "0" * 64
     monkeypatch.setattr(pretrained, "card", lambda name, *a, **k: card)
     with pytest.raises(SystemExit) as exc:
         main(["reproduce", "suppress_dr", "--steps", "256", "--no-progress"])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "warm-started from agents/pretrained/suppress.zip" in err and "0" * 64 in err
-
-
-def test_reproduce_refuses_a_missing_warm_start(monkeypatch, capsys):
-    card = {k: v for k, v in pretrained.card("suppress_dr").items() if k != "warm_start_run"}
-    card["hyperparams"] = dict(card["hyperparams"], init_model="agents/pretrained/no_such_agent.zip")
-    card["init_model_sha256"] = "0" * 64
-    monkeypatch.setattr(pretrained, "card", lambda name, *a, **k: card)
-    with pytest.raises(SystemExit) as exc:
-        main(["reproduce", "suppress_dr", "--steps", "256", "--no-progress"])
-    assert exc.value.code == 2
-    assert "no_such_agent.zip, which is missing" in capsys.readouterr().err
+    assert f"warm-started from {init_model}, which {says}" in err and "0" * 64 in err
 
 
 def test_the_shipped_suppress_dr_retrains_its_warm_start_run(monkeypatch, tmp_path, capsys):
