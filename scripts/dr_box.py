@@ -28,22 +28,26 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescrip
 
 
 def _load(spec: str):
-    """A model from ``pretrained:NAME`` or a saved PPO zip."""
-    from agents import pretrained
+    """The policy of ``spec``: a policy name of ``dwo evaluate`` (``pretrained:NAME``, ``run:DIR``;
+    [`agents.policy_names.build_policies`][agents.policy_names]) or a saved PPO zip."""
+    if spec.startswith(("pretrained:", "run:")):
+        from agents.policy_names import UsageError, build_policies
 
-    if spec.startswith("pretrained:"):
-        return pretrained.load(spec.split(":", 1)[1])
+        try:
+            return build_policies([spec], "suppress", {})[0][1]
+        except UsageError as exc:
+            raise SystemExit(f"--models: {exc}") from None
     from stable_baselines3 import PPO
 
     if not Path(spec).is_file():
-        raise SystemExit(f"--models: {spec} is neither pretrained:NAME nor a model file")
+        raise SystemExit(f"--models: {spec} is neither pretrained:NAME, run:DIR nor a model file")
     return PPO.load(spec, device="cpu")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=_HelpFormatter)
     ap.add_argument("--models", nargs="+", default=["pretrained:suppress_dr"],
-                    help="pretrained:NAME or PPO model files (they observe mu, p, q)")
+                    help="pretrained:NAME, run:DIR or PPO model files (they observe mu, p, q)")
     ap.add_argument("--n", type=int, default=16, help="initial conditions per point (>= 1)")
     ap.add_argument("--periods", type=int, default=300,
                     help="forcing periods per start (>= 150: the 100-period transient and the 0-1 "
@@ -71,21 +75,20 @@ def main(argv=None):
     from agents.evaluate import evaluate, evaluation_kwargs
 
     base = pretrained.env_kwargs("suppress_dr")
-    points = [(mu, p, q) for p, q in pq for mu in args.mus]
+    points = [(mu, p, q, f"{mu} {p} {q}") for p, q in pq for mu in args.mus]  # key: the JSON's
     res = {m: {} for m in args.models}
     with tqdm(total=len(points) * len(args.models), desc="dr_box") as bar:
         for spec in args.models:
             model = _load(spec)
-            for mu, p, q in points:
+            for mu, p, q, key in points:
                 ekw = evaluation_kwargs(base, mu=mu, p=p, q=q, gamma=q)
                 r = evaluate(model, "suppress", env_kwargs=ekw, name=spec, n=args.n, periods=args.periods)
-                res[spec][f"{mu} {p} {q}"] = {"regular": r.metrics["regular"], "u_rms": r.metrics["u_rms"]}
+                res[spec][key] = {"regular": r.metrics["regular"], "u_rms": r.metrics["u_rms"]}
                 bar.update()
     head = "| mu | p | q | " + " | ".join(f"{m}: regular / RMS u" for m in args.models) + " |"
     lines = [head, "|" + "---|" * (3 + len(args.models))]
-    for mu, p, q in points:
-        cells = [f"{res[m][f'{mu} {p} {q}']['regular']:.2f} / {res[m][f'{mu} {p} {q}']['u_rms']:.4f}"
-                 for m in args.models]
+    for mu, p, q, key in points:
+        cells = [f"{res[m][key]['regular']:.2f} / {res[m][key]['u_rms']:.4f}" for m in args.models]
         lines.append(f"| {mu} | {p} | {q} | " + " | ".join(cells) + " |")
     lines.append("")
     for m in args.models:

@@ -83,7 +83,7 @@ def test_package_pretrained_records_the_run_a_fine_tune_started_from(tmp_path):
         rec(str(second / "model.zip"))
 
 
-def test_dr_box_checks_its_arguments_and_writes_every_point(tmp_path, capsys):
+def test_dr_box_checks_its_arguments_and_writes_the_points_asked_for(tmp_path, capsys):
     ns = runpy.run_path(str(ROOT / "scripts" / "dr_box.py"), run_name="dwo_script_under_test")
     with pytest.raises(SystemExit):
         ns["main"](["--n", "0"])
@@ -91,8 +91,10 @@ def test_dr_box_checks_its_arguments_and_writes_every_point(tmp_path, capsys):
     with pytest.raises(SystemExit):
         ns["main"](["--periods", "149"])
     assert "--periods must be >= 150" in capsys.readouterr().err
-    with pytest.raises(SystemExit, match="neither pretrained:NAME nor a model file"):
+    with pytest.raises(SystemExit, match="neither pretrained:NAME, run:DIR nor a model file"):
         ns["main"](["--models", str(tmp_path / "missing.zip"), "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--models: 'pretrained:no_such': no shipped agent 'no_such'"):
+        ns["main"](["--models", "pretrained:no_such", "--out", str(tmp_path)])
     with pytest.raises(SystemExit):
         ns["main"](["--pq", "0.5"])
     assert "--pq: pairs p:q of numbers" in capsys.readouterr().err
